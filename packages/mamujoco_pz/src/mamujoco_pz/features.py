@@ -1,0 +1,143 @@
+"""The per-step feature vector and the compiled gathers that build observations from it.
+
+Every step, the simulator exposes a handful of *channels* for the whole batch, each a
+``[num_envs, size]`` array: raw MuJoCo quantities (``qpos``, ``qvel``, ``cfrc_ext`` ...), clipped
+variants the reference observes (``qvel_clip10``, ``cfrc_ext_clip1``), and robot-specific derived
+channels (e.g. Reacher's fingertip-to-target vector). The channels a task needs are concatenated
+into one feature vector ``F[num_envs, F_dim]``; each agent's observation and the global state are
+then ``F[:, index_array]``, with index arrays compiled once from :data:`~mamujoco_pz.graph.Ref`
+lists.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from mamujoco_pz.graph import Ref
+
+Channels = Mapping[str, np.ndarray]
+DerivedFn = Callable[[Callable[[str], np.ndarray]], np.ndarray]
+"""A derived channel: given a getter for other channels, returns a ``[num_envs, size]`` array."""
+
+# MjData fields read directly, flattened per copy, and how many scalars they hold.
+RAW_SIZES: dict[str, Callable[[mujoco.MjModel], int]] = {
+    "qpos": lambda m: m.nq,
+    "qvel": lambda m: m.nv,
+    "qfrc_actuator": lambda m: m.nv,
+    "ctrl": lambda m: m.nu,
+    "cinert": lambda m: m.nbody * 10,
+    "cvel": lambda m: m.nbody * 6,
+    "cfrc_ext": lambda m: m.nbody * 6,
+    "xpos": lambda m: m.nbody * 3,
+    "xipos": lambda m: m.nbody * 3,
+    "ten_length": lambda m: m.ntendon,
+    "ten_velocity": lambda m: m.ntendon,
+}
+
+RNE_FIELDS = frozenset({"cfrc_ext"})
+"""Fields only valid after ``mj_rnePostConstraint`` (Gymnasium calls it after every step)."""
+
+
+def _clip(source: str, bound: float) -> tuple[str, DerivedFn]:
+    return source, lambda get: np.clip(get(source), -bound, bound)
+
+
+# Derived channels every robot may use: name -> (the raw field it reads, function).
+COMMON_DERIVED: dict[str, tuple[str, DerivedFn]] = {
+    "qvel_clip10": _clip("qvel", 10.0),
+    "cfrc_ext_clip1": _clip("cfrc_ext", 1.0),
+    "cinert_clip1": _clip("cinert", 1.0),
+    "cvel_clip1": _clip("cvel", 1.0),
+    "qpos_sin": ("qpos", lambda get: np.sin(get("qpos"))),
+    "qpos_cos": ("qpos", lambda get: np.cos(get("qpos"))),
+}
+
+
+@dataclass(frozen=True)
+class DerivedChannel:
+    """A robot-specific channel computed from raw fields.
+
+    Attributes:
+        size: Number of scalars per copy.
+        reads: The raw MjData fields it needs (so the simulator knows, e.g., to run
+            ``mj_rnePostConstraint``).
+        fn: ``fn(get) -> [num_envs, size]``, ``get(name)`` returning a raw field's batch array.
+    """
+
+    size: int
+    reads: tuple[str, ...]
+    fn: DerivedFn
+
+
+class FeatureLayout:
+    """Compiles reference lists into index arrays over one concatenated feature vector.
+
+    Args:
+        model: The MuJoCo model (for channel sizes).
+        ref_lists: Every reference list that will be gathered (agent observations, state).
+        derived: Robot-specific derived channels.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        ref_lists: Sequence[Sequence[Ref]],
+        derived: Mapping[str, DerivedChannel] | None = None,
+    ) -> None:
+        derived = dict(derived or {})
+        sizes: dict[str, int] = {name: fn(model) for name, fn in RAW_SIZES.items()}
+        self._derived_fns: dict[str, DerivedFn] = {}
+        reads: dict[str, tuple[str, ...]] = {}
+        for name, (src, fn) in COMMON_DERIVED.items():
+            sizes[name] = sizes[src]
+            self._derived_fns[name] = fn
+            reads[name] = (src,)
+        for name, ch in derived.items():
+            sizes[name] = ch.size
+            self._derived_fns[name] = ch.fn
+            reads[name] = ch.reads
+
+        used = sorted({ch for refs in ref_lists for ch, _ in refs})
+        unknown = [ch for ch in used if ch not in sizes]
+        if unknown:
+            raise ValueError(f"unknown observation channel(s) {unknown}; known: {sorted(sizes)}")
+        self.channels: tuple[str, ...] = tuple(used)
+        self.raw_fields: frozenset[str] = frozenset(
+            f for ch in used for f in (reads.get(ch, (ch,)))
+        )
+        offsets: dict[str, int] = {}
+        total = 0
+        for ch in self.channels:
+            offsets[ch] = total
+            total += sizes[ch]
+        self.size = total
+        self._offsets = offsets
+        self._sizes = sizes
+
+    def index(self, refs: Sequence[Ref]) -> np.ndarray:
+        """The flat index array of a reference list into the feature vector."""
+        out = np.empty(len(refs), dtype=np.intp)
+        for i, (ch, idx) in enumerate(refs):
+            size = self._sizes[ch]
+            if not -size <= idx < size:
+                raise ValueError(f"index {idx} out of range for channel {ch!r} of size {size}")
+            out[i] = self._offsets[ch] + idx % size
+        return out
+
+    def build(self, raw: Callable[[str], np.ndarray]) -> np.ndarray:
+        """Concatenate the used channels into ``F[num_envs, size]``.
+
+        Args:
+            raw: ``raw(field) -> [num_envs, size]`` for a raw MjData field.
+        """
+        parts = []
+        for ch in self.channels:
+            fn = self._derived_fns.get(ch)
+            parts.append(raw(ch) if fn is None else fn(raw))
+        if len(parts) == 1:
+            return np.array(parts[0], dtype=np.float64)
+        return np.concatenate(parts, axis=1)

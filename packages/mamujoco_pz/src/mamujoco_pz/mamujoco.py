@@ -1,0 +1,425 @@
+"""Multi-Agent MuJoCo as a PettingZoo ``ParallelEnv`` (the one-copy view of the simulator core)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import EzPickle, seeding
+from pettingzoo import ParallelEnv
+
+from mamujoco_pz.features import RNE_FIELDS, FeatureLayout
+from mamujoco_pz.graph import Joint, joints_at_distance, observation_refs, resolve
+from mamujoco_pz.robots import GENERATED, canonical_scenario, get_robot
+from mamujoco_pz.robots.base import Robot
+from mamujoco_pz.simulator import BatchSimulator
+
+RENDER_MODES = ("human", "rgb_array", "depth_array")
+RENDER_KWARGS = ("width", "height", "camera_id", "camera_name", "default_camera_config")
+
+
+class MaMuJoCoEnv(ParallelEnv, EzPickle):
+    """Multi-Agent MuJoCo: one MuJoCo robot whose actuators are split among cooperating agents.
+
+    ## Description
+    Every robot of Gymnasium's MuJoCo suite (and a few generated ones) is partitioned into
+    agents: each agent drives a subset of the actuators and observes the joints within
+    ``agent_obsk`` hops of its own in the robot's joint graph, plus the robot's global
+    coordinates. All agents receive the same team reward. The robot, its reward terms,
+    termination and reset noise are exactly those of the Gymnasium ``-v5`` env, and the
+    per-agent observations are those of Gymnasium-Robotics ``mamujoco_v1`` for the partitions
+    it builds correctly. ``docs/envs.md`` lists every scenario and partition.
+
+    ## Action Space
+    | agent | space | meaning |
+    |-------|-------|---------|
+    | ``agent_i`` | ``Box(ctrlrange low, ctrlrange high, (len(partition_i),), float32)`` | the torques of agent *i*'s actuators, in partition order |
+
+    Actions outside the ctrlrange are clamped by MuJoCo (``ctrllimited``) before they act on the
+    robot; the control cost is taken on the action as given, as in Gymnasium v5.
+
+    ## Observation Space
+    ``Box(-inf, inf, (obs_dim_i,), float64)`` per agent: for depth ``k = 0..agent_obsk``, each
+    joint at distance ``k`` (sorted by name) contributes the categories ``local_categories[k]``
+    (``qpos``, ``qvel``, ``qfrc_actuator``; per-body ``cinert``, ``cvel``, ``cfrc_ext`` count each
+    body once); then every global joint contributes ``global_categories``. With
+    ``agent_obsk=None`` every agent observes the full state. ``state()`` is the Gymnasium v5
+    observation of the robot (``state_space``).
+
+    ## Rewards
+    The v5 reward of the robot, shared by every agent; its parts (``reward_forward``,
+    ``reward_ctrl``, ...) are in each agent's ``infos``.
+
+    ## Episode End
+    - Termination: the v5 health check of the robot fails (Hopper, Walker2d, Ant, Humanoid),
+      shared by all agents.
+    - Truncation: ``max_cycles`` steps (default: the v5 time limit, 1000; Reacher 50; Pusher 100),
+      or the simulation went unstable (``infos[agent]["unstable"]`` is True; non-finite values
+      in the observation are replaced by 0).
+
+    ## Arguments
+    | argument | default | meaning |
+    |----------|---------|---------|
+    | ``scenario`` | - | robot: ``Ant``, ``HalfCheetah``, ``Hopper``, ``Humanoid``, ``HumanoidStandup``, ``Pusher``, ``Reacher``, ``Swimmer``, ``Walker2d``, ``ManyAgentSwimmer``, ``ManyAgentAnt``, ``CoupledHalfCheetah`` (Gymnasium-Robotics' ``ManySegment*`` names are accepted) |
+    | ``agent_conf`` | - | partition, e.g. ``"6x1"``; ``None``: one agent drives every actuator |
+    | ``agent_obsk`` | 1 | observation depth in the joint graph; ``None``: full state |
+    | ``agent_factorization`` | None | a custom partition: ``{"partition": [[joint, ...], ...]}`` (optional ``"edges"``, ``"globals"``); joints by name (or objects with a ``label``) |
+    | ``local_categories`` | robot's | categories per depth, e.g. ``[["qpos", "qvel"], ["qpos"]]`` |
+    | ``global_categories`` | ``("qpos", "qvel")`` | categories of the global joints |
+    | ``render_mode`` | None | ``"human"``, ``"rgb_array"`` or ``"depth_array"`` |
+    | ``max_cycles`` | v5 limit | episode length before truncation |
+    | ``**kwargs`` | robot's | v5 task parameters (``ctrl_cost_weight``, ``reset_noise_scale``, ...) and ``width``, ``height``, ``camera_id``, ``camera_name``, ``default_camera_config`` for rendering |
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    def __init__(
+        self,
+        scenario: str,
+        agent_conf: str | None,
+        agent_obsk: int | None = 1,
+        agent_factorization: Mapping[str, Any] | None = None,
+        local_categories: Sequence[Sequence[str]] | None = None,
+        global_categories: Sequence[str] | None = None,
+        render_mode: str | None = None,
+        max_cycles: int | None = None,
+        **kwargs: Any,
+    ) -> None:
+        EzPickle.__init__(
+            self,
+            scenario,
+            agent_conf,
+            agent_obsk,
+            agent_factorization,
+            local_categories,
+            global_categories,
+            render_mode,
+            max_cycles,
+            **kwargs,
+        )
+        self.scenario = canonical_scenario(scenario)
+        self.agent_conf = agent_conf
+        if agent_obsk is not None and (
+            isinstance(agent_obsk, bool) or not isinstance(agent_obsk, int) or agent_obsk < 0
+        ):
+            raise ValueError(f"agent_obsk must be None or an int >= 0, got {agent_obsk!r}")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
+        robot = get_robot(self.scenario, agent_conf)
+        self.robot = robot
+        render_kwargs = {k: kwargs.pop(k) for k in RENDER_KWARGS if k in kwargs}
+        self.params = _task_params(robot, kwargs)
+        self.agent_obsk = agent_obsk
+        self.render_mode = render_mode
+
+        joints = resolve(robot.joints)
+        parts, edges, globals_ = _partition(robot, joints, agent_conf, agent_factorization)
+        model = robot.model(self.params)
+        self.model = model
+
+        self.possible_agents = [f"agent_{i}" for i in range(len(parts))]
+        self.agents: list[str] = []
+        self.max_cycles = robot.max_episode_steps if max_cycles is None else max_cycles
+        if isinstance(self.max_cycles, bool) or not isinstance(self.max_cycles, int) or self.max_cycles < 1:
+            raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
+
+        # Observations: feature references per agent, compiled to index arrays.
+        state_refs = robot.state_refs(model, self.params)
+        if agent_obsk is None:
+            obs_refs = [state_refs for _ in parts]
+            self.local_categories = None
+        else:
+            cats = _local_categories(robot, local_categories, agent_obsk)
+            self.local_categories = cats
+            gcats = tuple(global_categories) if global_categories is not None else ("qpos", "qvel")
+            obs_refs = [
+                observation_refs(joints_at_distance(p, edges, agent_obsk, joints), cats, globals_, gcats)
+                for p in parts
+            ]
+        layout = FeatureLayout(model, [state_refs, *obs_refs], robot.derived)
+        self._layout = layout
+        self._state_index = layout.index(state_refs)
+        obs_index = [layout.index(r) for r in obs_refs]
+        self._obs_index = np.concatenate(obs_index)
+        bounds = np.cumsum([0] + [len(i) for i in obs_index])
+        self._obs_slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        rne = robot.rne_post_constraint or bool(layout.raw_fields & RNE_FIELDS)
+        self._sim = BatchSimulator(model, 1, robot.frame_skip, rne)
+
+        # Actions: agent i's vector fills ctrl[act_ids_i]; one permutation maps them all.
+        act_ids = [np.array([j.act for j in p], dtype=np.intp) for p in parts]
+        order = np.concatenate(act_ids)
+        self._ctrl_from_flat = np.argsort(order)
+        self._act_dims = [len(a) for a in act_ids]
+        low, high = model.actuator_ctrlrange.astype(np.float32).T
+        self.action_spaces = {
+            agent: gymnasium.spaces.Box(low[ids], high[ids], dtype=np.float32)
+            for agent, ids in zip(self.possible_agents, act_ids)
+        }
+        self.observation_spaces = {
+            agent: gymnasium.spaces.Box(-np.inf, np.inf, (len(idx),), np.float64)
+            for agent, idx in zip(self.possible_agents, obs_index)
+        }
+        self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (len(state_refs),), np.float64)
+        self.partition = [tuple(j.label for j in p) for p in parts]
+        """The joint names each agent drives, in the order of its action vector."""
+
+        self.metadata = {
+            "name": f"mamujoco_pz_{self.scenario}_{agent_conf}",
+            "render_modes": list(RENDER_MODES),
+            "is_parallelizable": True,
+            "render_fps": int(round(1.0 / self._sim.dt)),
+        }
+        self._render_kwargs = render_kwargs
+        self._renderer = None
+        self._rng, self._seed = seeding.np_random(None)
+        self._features = np.zeros((1, layout.size))
+        self._steps = 0
+        self._info_keys = robot.dynamics.reward_keys + robot.dynamics.info_keys
+
+    # -- PettingZoo API ------------------------------------------------------------------------
+
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self.action_spaces[agent]
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if seed is not None:
+            self._rng, self._seed = seeding.np_random(seed)
+        sim = self._sim
+        qpos, qvel = self.robot.dynamics.reset_state(
+            self._rng, sim.init_qpos.copy(), sim.init_qvel.copy(), self.params
+        )
+        sim.set_state(0, qpos, qvel)
+        self._steps = 0
+        self.agents = self.possible_agents[:]
+        self._features = self._layout.build(sim.field)
+        info = {k: float(v[0]) for k, v in self.robot.dynamics.reset_infos(sim, self.params).items()}
+        info["unstable"] = False
+        if self.render_mode == "human":
+            self.render()
+        return self._observations(), {a: info for a in self.agents}
+
+    def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        ctrl = self._ctrl(actions)
+        sim, dyn, p = self._sim, self.robot.dynamics, self.params
+        before = dyn.pre_step(sim, p)
+        unstable = bool(sim.step(ctrl)[0])
+        features = self._layout.build(sim.field)
+        if unstable or not (math.isfinite(features.sum()) or np.isfinite(features).all()):
+            unstable = True
+            features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
+        self._features = features
+        reward, parts, extra = dyn.reward(sim, before, ctrl, p)
+        term = dyn.terminated(sim, p)
+        terminated = bool(term[0]) if term is not None else False
+        self._steps += 1
+        truncated = self._steps >= self.max_cycles or unstable
+        r = float(reward[0]) if np.isfinite(reward[0]) else 0.0
+        info = {k: float(v[0]) for k, v in parts.items()}
+        info.update({k: float(v[0]) for k, v in extra.items()})
+        info["unstable"] = unstable
+        agents = self.agents
+        obs = self._observations()
+        out = (
+            obs,
+            dict.fromkeys(agents, r),
+            dict.fromkeys(agents, terminated),
+            dict.fromkeys(agents, truncated),
+            {a: info for a in agents},
+        )
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return out
+
+    def state(self) -> np.ndarray:
+        return self._features[0, self._state_index]
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        if self._renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            kw = self._render_kwargs
+            width, height = kw.get("width", 480), kw.get("height", 480)
+            self.model.vis.global_.offwidth = max(self.model.vis.global_.offwidth, width)
+            self.model.vis.global_.offheight = max(self.model.vis.global_.offheight, height)
+            self._renderer = MujocoRenderer(
+                self.model,
+                self._sim.datas[0],
+                kw.get("default_camera_config"),
+                width,
+                height,
+                1000,
+                kw.get("camera_id"),
+                kw.get("camera_name"),
+            )
+        return self._renderer.render(self.render_mode)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- internals -----------------------------------------------------------------------------
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        flat = self._features[0, self._obs_index]
+        return {a: flat[s] for a, s in zip(self.agents, self._obs_slices)}
+
+    def _ctrl(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """Validate the agents' actions and assemble ``ctrl[1, nu]``."""
+        if not self.agents:
+            raise ValueError("step() called on an episode that has ended; call reset() first")
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"actions must be a dict {{agent: array}}, got {type(actions).__name__}")
+        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+            missing = [a for a in self.agents if a not in actions]
+            unknown = [a for a in actions if a not in self.agents]
+            raise ValueError(
+                f"actions must give exactly one action per live agent {self.agents}; "
+                f"missing: {missing}, unknown: {unknown}"
+            )
+        parts = []
+        for agent, dim in zip(self.agents, self._act_dims):
+            a = actions[agent]
+            if type(a) is not np.ndarray:
+                a = np.asarray(a)
+            if a.shape != (dim,):
+                raise ValueError(f"action of {agent} must have shape ({dim},), got {a.shape}")
+            parts.append(a)
+        flat = np.concatenate(parts)
+        if flat.dtype.kind not in "fiu":
+            bad = next(ag for ag, a in zip(self.agents, parts) if a.dtype.kind not in "fiu")
+            dtype = np.asarray(actions[bad]).dtype
+            raise ValueError(f"action of {bad} must be a real-valued array, got dtype {dtype}")
+        # One reduction on the fast path; the exact check only when the sum is not finite.
+        if not math.isfinite(flat.sum()) and not np.isfinite(flat).all():
+            bad = next(ag for ag, a in zip(self.agents, parts) if not np.isfinite(a).all())
+            raise ValueError(f"action of {bad} contains NaN or inf: {actions[bad]}")
+        flat = flat.astype(np.float64, copy=False)
+        return flat[self._ctrl_from_flat][None]
+
+    def __repr__(self) -> str:
+        return f"MaMuJoCoEnv({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk!r})"
+
+
+def _task_params(robot: Robot, kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    allowed = set(robot.params) | {"xml_file"}
+    unknown = sorted(set(kwargs) - allowed)
+    if unknown:
+        raise ValueError(
+            f"unknown argument(s) {unknown} for {robot.name}; allowed: {sorted(allowed)} "
+            f"and rendering options {list(RENDER_KWARGS)}"
+        )
+    return {**robot.params, **kwargs}
+
+
+def _local_categories(
+    robot: Robot, given: Sequence[Sequence[str]] | None, k: int
+) -> list[tuple[str, ...]]:
+    """Categories per depth 0..k: the given ones, else the robot's with the last repeated."""
+    source = robot.local_categories if given is None else [tuple(c) for c in given]
+    if isinstance(given, str) or (given is not None and any(isinstance(c, str) for c in given)):
+        raise ValueError(
+            'local_categories must be a list of lists of category names, e.g. [["qpos", "qvel"], ["qpos"]]'
+        )
+    if len(source) == 0:
+        raise ValueError("local_categories must not be empty")
+    return [tuple(source[min(d, len(source) - 1)]) for d in range(k + 1)]
+
+
+def _labels(items: Sequence[Any]) -> list[str]:
+    return [getattr(x, "label", x) for x in items]
+
+
+def _partition(
+    robot: Robot,
+    joints: Mapping[str, Joint],
+    agent_conf: str | None,
+    factorization: Mapping[str, Any] | None,
+) -> tuple[list[list[Joint]], list[frozenset[str]], list[Joint]]:
+    """Resolve the agents' joints, the graph edges and the global joints."""
+    edges = list(robot.edges)
+    globals_ = list(robot.global_joints)
+    if factorization is not None:
+        if not isinstance(factorization, Mapping) or "partition" not in factorization:
+            raise ValueError(
+                'agent_factorization must be a dict with a "partition" key: a list of agents, '
+                "each a list of joint names"
+            )
+        groups = [_labels(g) for g in factorization["partition"]]
+        if "edges" in factorization:
+            edges = [frozenset(_labels(getattr(e, "nodes", e))) for e in factorization["edges"]]
+        if "globals" in factorization:
+            by_label = {j.label: j for j in robot.global_joints}
+            wanted = _labels(factorization["globals"])
+            bad = [g for g in wanted if g not in by_label]
+            if bad:
+                raise ValueError(f"unknown global joint(s) {bad}; {robot.name} has {sorted(by_label)}")
+            globals_ = [by_label[g] for g in wanted]
+        where = "agent_factorization"
+    elif agent_conf is None:
+        groups = [[j.label for j in robot.joints]]
+        where = "agent_conf=None"
+    else:
+        if agent_conf not in robot.partitions:
+            hint = " (any NxM with N, M >= 1)" if robot.name in GENERATED else ""
+            raise ValueError(
+                f"unknown agent_conf {agent_conf!r} for {robot.name}; valid: "
+                f"{sorted(robot.partitions)}{hint}"
+            )
+        groups = [list(g) for g in robot.partitions[agent_conf]]
+        where = f"agent_conf={agent_conf!r}"
+    flat = [label for g in groups for label in g]
+    unknown = sorted({label for label in flat if label not in joints})
+    if unknown:
+        raise ValueError(f"{where}: unknown joint(s) {unknown}; {robot.name} has {sorted(joints)}")
+    repeated = sorted({label for label in flat if flat.count(label) > 1})
+    missing = sorted(set(joints) - set(flat))
+    if repeated or missing or any(len(g) == 0 for g in groups):
+        raise ValueError(
+            f"{where}: every actuated joint must belong to exactly one agent and no agent may be "
+            f"empty; repeated: {repeated}, missing: {missing}"
+        )
+    for e in edges:
+        bad = sorted(set(e) - set(joints) - {j.label for j in robot.global_joints})
+        if bad:
+            raise ValueError(f"{where}: edge with unknown joint(s) {bad}")
+    return [[joints[label] for label in g] for g in groups], edges, globals_
+
+
+def parallel_env(
+    scenario: str,
+    agent_conf: str | None,
+    agent_obsk: int | None = 1,
+    agent_factorization: Mapping[str, Any] | None = None,
+    local_categories: Sequence[Sequence[str]] | None = None,
+    global_categories: Sequence[str] | None = None,
+    render_mode: str | None = None,
+    **kwargs: Any,
+) -> MaMuJoCoEnv:
+    """Build a Multi-Agent MuJoCo ParallelEnv; the signature of ``mamujoco_v1.parallel_env``."""
+    return MaMuJoCoEnv(
+        scenario,
+        agent_conf,
+        agent_obsk,
+        agent_factorization,
+        local_categories,
+        global_categories,
+        render_mode,
+        **kwargs,
+    )
+

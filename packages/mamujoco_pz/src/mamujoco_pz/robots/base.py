@@ -1,0 +1,162 @@
+"""The robot table: what a Multi-Agent MuJoCo robot is, as data, and the shared task terms.
+
+A :class:`Robot` row holds the asset, frame skip, joint graph, partitions, default observation
+categories, the Gymnasium v5 observation (our ``state()``) as feature references, and a
+:class:`Dynamics` object with the batched reward, termination and reset rules of the v5 env.
+Adding a partition is adding an entry to ``Robot.partitions``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+
+from mamujoco_pz.features import DerivedChannel
+from mamujoco_pz.graph import Joint, Ref
+
+if TYPE_CHECKING:
+    from mamujoco_pz.simulator import BatchSimulator
+
+Params = Mapping[str, Any]
+
+
+def gymnasium_asset(name: str) -> str:
+    """Path of an XML asset shipped with Gymnasium's MuJoCo envs."""
+    import gymnasium.envs.mujoco as gm
+
+    return os.path.join(os.path.dirname(gm.__file__), "assets", name)
+
+
+class Dynamics:
+    """Batched task rules of one robot (reward, termination, reset), mirroring Gymnasium v5.
+
+    Every method works on the whole batch: arrays are ``[num_envs, ...]``.
+    """
+
+    reward_keys: tuple[str, ...] = ()
+    """Names of the reward parts reported in ``infos`` (same keys at reset and step)."""
+    info_keys: tuple[str, ...] = ()
+    """Names of the other per-step infos (positions, velocities)."""
+
+    def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
+        """Quantities to remember before stepping (e.g. the x position)."""
+        return None
+
+    def reward(
+        self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Returns ``(reward[N], reward parts, other infos)`` after a step."""
+        raise NotImplementedError
+
+    def terminated(self, sim: BatchSimulator, p: Params) -> np.ndarray | None:
+        """``[N]`` bools, or None for a robot that never terminates."""
+        return None
+
+    def reset_state(
+        self, rng: np.random.Generator, init_qpos: np.ndarray, init_qvel: np.ndarray, p: Params
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Initial ``(qpos, qvel)`` of one copy, drawing from ``rng`` exactly as Gymnasium v5."""
+        raise NotImplementedError
+
+    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+        """Infos at reset: reward parts are zero; other infos as after a zero-length step."""
+        n = sim.num_envs
+        out = {k: np.zeros(n) for k in self.reward_keys}
+        out.update({k: np.zeros(n) for k in self.info_keys})
+        return out
+
+
+def uniform_reset(
+    rng: np.random.Generator, init_qpos: np.ndarray, init_qvel: np.ndarray, scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """qpos and qvel both get ``U(-scale, scale)`` noise (Hopper, Walker2d, Swimmer, Humanoid)."""
+    qpos = init_qpos + rng.uniform(low=-scale, high=scale, size=init_qpos.size)
+    qvel = init_qvel + rng.uniform(low=-scale, high=scale, size=init_qvel.size)
+    return qpos, qvel
+
+
+def uniform_normal_reset(
+    rng: np.random.Generator, init_qpos: np.ndarray, init_qvel: np.ndarray, scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """qpos gets ``U(-scale, scale)`` noise, qvel ``scale * N(0, 1)`` (HalfCheetah, Ant)."""
+    qpos = init_qpos + rng.uniform(low=-scale, high=scale, size=init_qpos.size)
+    qvel = init_qvel + scale * rng.standard_normal(init_qvel.size)
+    return qpos, qvel
+
+
+def ctrl_cost(action: np.ndarray, weight: float) -> np.ndarray:
+    """``weight * sum(action**2)`` per copy (on the action as given, before ctrlrange clamping)."""
+    return weight * np.einsum("ij,ij->i", action, action)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One robot of the suite, as data.
+
+    Attributes:
+        name: Scenario name (as Gymnasium-Robotics spells it).
+        gym_id: The Gymnasium v5 single-agent counterpart, or None.
+        model: ``model(params) -> MjModel``; builds or loads the asset.
+        frame_skip: MuJoCo steps per env step.
+        joints: The actuated joints (graph nodes).
+        edges: Hyper-edges as frozensets of joint labels.
+        global_joints: Nodes every agent observes (the free root's coordinates).
+        partitions: ``agent_conf -> tuple of agents, each a tuple of joint labels``.
+        local_categories: Default observation categories per depth (the last is repeated).
+        state_refs: ``state_refs(model, params) -> refs`` of the Gymnasium v5 observation.
+        dynamics: Reward, termination and reset rules.
+        params: Default task parameters (reward weights, noise scale ...); user kwargs override.
+        derived: Robot-specific derived channels.
+        max_episode_steps: Gymnasium's registered time limit for the v5 env.
+        rne_post_constraint: Call ``mj_rnePostConstraint`` after every step (Gymnasium does;
+            only needed when ``cfrc_ext`` is read, which is detected automatically too).
+        default_conf: The partition used when ``agent_conf`` is None and obsk is not None.
+    """
+
+    name: str
+    gym_id: str | None
+    model: Callable[[Params], mujoco.MjModel]
+    frame_skip: int
+    joints: tuple[Joint, ...]
+    edges: tuple[frozenset[str], ...]
+    global_joints: tuple[Joint, ...]
+    partitions: Mapping[str, tuple[tuple[str, ...], ...]]
+    local_categories: tuple[tuple[str, ...], ...]
+    state_refs: Callable[[mujoco.MjModel, Params], list[Ref]]
+    dynamics: Dynamics
+    params: Mapping[str, Any] = field(default_factory=dict)
+    derived: Mapping[str, DerivedChannel] = field(default_factory=dict)
+    max_episode_steps: int = 1000
+    rne_post_constraint: bool = False
+
+
+def qpos_qvel_state(skip_qpos: int, qvel_channel: str = "qvel") -> Callable[..., list[Ref]]:
+    """State refs ``qpos[skip:]`` then all of qvel (HalfCheetah, Hopper, Walker2d, Swimmer)."""
+
+    def refs(model: mujoco.MjModel, p: Params) -> list[Ref]:
+        return [("qpos", i) for i in range(skip_qpos, model.nq)] + [
+            (qvel_channel, i) for i in range(model.nv)
+        ]
+
+    return refs
+
+
+def model_from_asset(default_xml: str) -> Callable[[Params], mujoco.MjModel]:
+    """A model loader reading ``params['xml_file']`` (default: a Gymnasium asset)."""
+
+    def load(p: Params) -> mujoco.MjModel:
+        xml = p.get("xml_file") or default_xml
+        path = xml if os.path.isabs(xml) else gymnasium_asset(xml)
+        return mujoco.MjModel.from_xml_path(path)
+
+    return load
+
+
+def chain_edges(labels: Sequence[str]) -> tuple[frozenset[str], ...]:
+    """Edges of a chain ``a - b - c ...``."""
+    return tuple(frozenset(pair) for pair in zip(labels, labels[1:]))
