@@ -1,8 +1,29 @@
-"""mamujoco_pz: Multi-Agent MuJoCo and the continuous matrix game as PettingZoo ParallelEnvs."""
+"""mamujoco_pz: Multi-Agent MuJoCo and the continuous matrix game as PettingZoo ParallelEnvs.
 
+    from mamujoco_pz import mamujoco_v0, matrix_game_v0
+    env = mamujoco_v0.parallel_env("HalfCheetah", "6x1")
+
+or through the PettingZoo registry: ``pettingzoo.make("parallel", "mamujoco_pz/HalfCheetah-6x1-v0")``.
+"""
+
+from mamujoco_pz import mamujoco_v0, matrix_game_v0
 from mamujoco_pz.mamujoco import MaMuJoCoEnv, parallel_env
+from mamujoco_pz.matrix_game import MatrixGameEnv
+from mamujoco_pz.registration import TASKS, register_all, task_id
 from mamujoco_pz.robots import SCENARIOS
 
 __version__ = "0.1.0"
 
-__all__ = ["SCENARIOS", "MaMuJoCoEnv", "parallel_env"]
+REGISTERED_IDS = register_all()
+
+__all__ = [
+    "REGISTERED_IDS",
+    "SCENARIOS",
+    "TASKS",
+    "MaMuJoCoEnv",
+    "MatrixGameEnv",
+    "mamujoco_v0",
+    "matrix_game_v0",
+    "parallel_env",
+    "task_id",
+]

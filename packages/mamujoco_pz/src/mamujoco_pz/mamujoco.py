@@ -12,7 +12,14 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from mamujoco_pz.features import RNE_FIELDS, FeatureLayout
-from mamujoco_pz.graph import Joint, joints_at_distance, observation_refs, resolve
+from mamujoco_pz.graph import (
+    BODY_CATEGORIES,
+    JOINT_CATEGORIES,
+    Joint,
+    joints_at_distance,
+    observation_refs,
+    resolve,
+)
 from mamujoco_pz.robots import GENERATED, canonical_scenario, get_robot
 from mamujoco_pz.robots.base import Robot
 from mamujoco_pz.simulator import BatchSimulator
@@ -136,6 +143,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             cats = _local_categories(robot, local_categories, agent_obsk)
             self.local_categories = cats
             gcats = tuple(global_categories) if global_categories is not None else ("qpos", "qvel")
+            if isinstance(global_categories, str):
+                raise ValueError('global_categories must be a list of names, e.g. ("qpos", "qvel")')
+            _check_categories(robot, [*cats, gcats])
             obs_refs = [
                 observation_refs(joints_at_distance(p, edges, agent_obsk, joints), cats, globals_, gcats)
                 for p in parts
@@ -282,7 +292,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
     def _ctrl(self, actions: Mapping[str, Any]) -> np.ndarray:
         """Validate the agents' actions and assemble ``ctrl[1, nu]``."""
         if not self.agents:
-            raise ValueError("step() called on an episode that has ended; call reset() first")
+            raise ValueError("step() called before reset() or after the episode ended; call reset() first")
         if not isinstance(actions, Mapping):
             raise ValueError(f"actions must be a dict {{agent: array}}, got {type(actions).__name__}")
         if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
@@ -312,6 +322,25 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         flat = flat.astype(np.float64, copy=False)
         return flat[self._ctrl_from_flat][None]
 
+    # -- conversions (the names of mamujoco_v1, so code written for it keeps working) ---------
+
+    def map_global_action_to_local_actions(self, action: np.ndarray) -> dict[str, np.ndarray]:
+        """Split a single-agent action ``[nu]`` into the agents' actions."""
+        action = np.asarray(action)
+        if action.shape != (self.model.nu,):
+            raise ValueError(f"global action must have shape ({self.model.nu},), got {action.shape}")
+        flat = action[np.argsort(self._ctrl_from_flat)]
+        bounds = np.cumsum([0, *self._act_dims])
+        return {a: flat[i:j] for a, i, j in zip(self.possible_agents, bounds[:-1], bounds[1:])}
+
+    def map_local_actions_to_global_action(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """Assemble the agents' actions into the single-agent action ``[nu]`` (validated)."""
+        saved, self.agents = self.agents, self.possible_agents
+        try:
+            return self._ctrl(actions)[0]
+        finally:
+            self.agents = saved
+
     def __repr__(self) -> str:
         return f"MaMuJoCoEnv({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk!r})"
 
@@ -339,6 +368,19 @@ def _local_categories(
     if len(source) == 0:
         raise ValueError("local_categories must not be empty")
     return [tuple(source[min(d, len(source) - 1)]) for d in range(k + 1)]
+
+
+def _check_categories(robot: Robot, groups: Sequence[Sequence[str]]) -> None:
+    known = set(JOINT_CATEGORIES) | set(BODY_CATEGORIES)
+    for j in (*robot.joints, *robot.global_joints):
+        known.update(j.extra)
+    for group in groups:
+        for category in group:
+            if category not in known:
+                raise ValueError(
+                    f"unknown observation category {category!r} for {robot.name}; "
+                    f"allowed: {sorted(known)}"
+                )
 
 
 def _labels(items: Sequence[Any]) -> list[str]:

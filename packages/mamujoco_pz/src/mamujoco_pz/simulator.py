@@ -9,6 +9,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+# MuJoCo resets a copy whose qpos, qvel or qacc blows up and counts it in these warnings.
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
@@ -37,6 +40,8 @@ class BatchSimulator:
         self.frame_skip = frame_skip
         self.rne_post_constraint = rne_post_constraint
         self.datas = [mujoco.MjData(model) for _ in range(num_envs)]
+        # Live views of each copy's warning counters.
+        self._warnings = [d.warning.number for d in self.datas]
         self.init_qpos = self.datas[0].qpos.ravel().copy()
         self.init_qvel = self.datas[0].qvel.ravel().copy()
         self.dt = model.opt.timestep * frame_skip
@@ -62,14 +67,13 @@ class BatchSimulator:
         """
         m, fs, rne = self.model, self.frame_skip, self.rne_post_constraint
         unstable = np.zeros(self.num_envs, dtype=bool)
-        for i, d in enumerate(self.datas):
-            warning = d.warning[_BADQACC]
-            before = warning.number
+        for i, (d, w) in enumerate(zip(self.datas, self._warnings)):
+            before = w[_BADQPOS] + w[_BADQVEL] + w[_BADQACC]
             d.ctrl[:] = ctrl[i]
             mujoco.mj_step(m, d, nstep=fs)
             if rne:
                 mujoco.mj_rnePostConstraint(m, d)
-            if warning.number != before:
+            if w[_BADQPOS] + w[_BADQVEL] + w[_BADQACC] != before:
                 unstable[i] = True
         return unstable
 
