@@ -42,7 +42,9 @@ def main() -> None:
         team_return += rewards[env.possible_agents[0]]
         steps += 1
     elapsed = time.perf_counter() - start
-    print(f"episode of {steps} steps, team return {team_return:.2f}, {steps / elapsed:,.0f} steps/s")
+    print(
+        f"episode of {steps} steps, team return {team_return:.2f}, {steps / elapsed:,.0f} steps/s"
+    )
     env.close()
 
 

@@ -50,8 +50,14 @@ def test_constructor_errors(args, kwargs, match):
     ("partition", "match"),
     [
         ([["bthigh", "bshin", "bfoot"], ["fthigh", "fshin"]], r"missing: \['ffoot'\]"),
-        ([["bthigh", "bshin", "bfoot"], ["fthigh", "fshin", "ffoot", "bfoot"]], r"repeated: \['bfoot'\]"),
-        ([["bthigh", "bshin", "bfoot"], ["fthigh", "fshin", "tail"]], r"unknown joint\(s\) \['tail'\]"),
+        (
+            [["bthigh", "bshin", "bfoot"], ["fthigh", "fshin", "ffoot", "bfoot"]],
+            r"repeated: \['bfoot'\]",
+        ),
+        (
+            [["bthigh", "bshin", "bfoot"], ["fthigh", "fshin", "tail"]],
+            r"unknown joint\(s\) \['tail'\]",
+        ),
         ([["bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"], []], r"no agent may be empty"),
     ],
 )
@@ -69,7 +75,9 @@ def test_custom_factorization_matches_built_in():
     custom = parallel_env(
         "HalfCheetah",
         "mine",
-        agent_factorization={"partition": [["bthigh", "bshin", "bfoot"], ["fthigh", "fshin", "ffoot"]]},
+        agent_factorization={
+            "partition": [["bthigh", "bshin", "bfoot"], ["fthigh", "fshin", "ffoot"]]
+        },
     )
     built_in = parallel_env("HalfCheetah", "2x3")
     a, _ = custom.reset(seed=1)

@@ -115,7 +115,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         ):
             raise ValueError(f"agent_obsk must be None or an int >= 0, got {agent_obsk!r}")
         if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}"
+            )
         robot = get_robot(self.scenario, agent_conf)
         self.robot = robot
         render_kwargs = {k: kwargs.pop(k) for k in RENDER_KWARGS if k in kwargs}
@@ -131,7 +133,11 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self.possible_agents = [f"agent_{i}" for i in range(len(parts))]
         self.agents: list[str] = []
         self.max_cycles = robot.max_episode_steps if max_cycles is None else max_cycles
-        if isinstance(self.max_cycles, bool) or not isinstance(self.max_cycles, int) or self.max_cycles < 1:
+        if (
+            isinstance(self.max_cycles, bool)
+            or not isinstance(self.max_cycles, int)
+            or self.max_cycles < 1
+        ):
             raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
 
         # Observations: feature references per agent, compiled to index arrays.
@@ -147,7 +153,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
                 raise ValueError('global_categories must be a list of names, e.g. ("qpos", "qvel")')
             _check_categories(robot, [*cats, gcats])
             obs_refs = [
-                observation_refs(joints_at_distance(p, edges, agent_obsk, joints), cats, globals_, gcats)
+                observation_refs(
+                    joints_at_distance(p, edges, agent_obsk, joints), cats, globals_, gcats
+                )
                 for p in parts
             ]
         layout = FeatureLayout(model, [state_refs, *obs_refs], robot.derived)
@@ -165,6 +173,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         order = np.concatenate(act_ids)
         self._ctrl_from_flat = np.argsort(order)
         self._act_dims = [len(a) for a in act_ids]
+        self._act_shapes = [(len(a),) for a in act_ids]
         low, high = model.actuator_ctrlrange.astype(np.float32).T
         self.action_spaces = {
             agent: gymnasium.spaces.Box(low[ids], high[ids], dtype=np.float32)
@@ -212,7 +221,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self._steps = 0
         self.agents = self.possible_agents[:]
         self._features = self._layout.build(sim.field)
-        info = {k: float(v[0]) for k, v in self.robot.dynamics.reset_infos(sim, self.params).items()}
+        info = {
+            k: float(v[0]) for k, v in self.robot.dynamics.reset_infos(sim, self.params).items()
+        }
         info["unstable"] = False
         if self.render_mode == "human":
             self.render()
@@ -222,29 +233,32 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         ctrl = self._ctrl(actions)
         sim, dyn, p = self._sim, self.robot.dynamics, self.params
         before = dyn.pre_step(sim, p)
-        unstable = bool(sim.step(ctrl)[0])
+        unstable = sim.step(ctrl)[0]
         features = self._layout.build(sim.field)
-        if unstable or not (math.isfinite(features.sum()) or np.isfinite(features).all()):
+        # One reduction on the fast path; NaNs and overflow (or a MuJoCo reset) are "unstable".
+        if unstable or not math.isfinite(features.sum()):
             unstable = True
             features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
         self._features = features
         reward, parts, extra = dyn.reward(sim, before, ctrl, p)
         term = dyn.terminated(sim, p)
-        terminated = bool(term[0]) if term is not None else False
+        terminated = False if term is None else bool(term[0])
         self._steps += 1
-        truncated = self._steps >= self.max_cycles or unstable
-        r = float(reward[0]) if np.isfinite(reward[0]) else 0.0
-        info = {k: float(v[0]) for k, v in parts.items()}
-        info.update({k: float(v[0]) for k, v in extra.items()})
-        info["unstable"] = unstable
+        truncated = bool(unstable) or self._steps >= self.max_cycles
+        r = reward[0]
+        r = float(r) if math.isfinite(r) else 0.0
+        info = {k: v[0] for k, v in parts.items()}
+        for k, v in extra.items():
+            info[k] = v[0]
+        info["unstable"] = bool(unstable)
         agents = self.agents
-        obs = self._observations()
+        flat = features[0, self._obs_index]
         out = (
-            obs,
+            {a: flat[s] for a, s in zip(agents, self._obs_slices)},
             dict.fromkeys(agents, r),
             dict.fromkeys(agents, terminated),
             dict.fromkeys(agents, truncated),
-            {a: info for a in agents},
+            dict.fromkeys(agents, info),
         )
         if terminated or truncated:
             self.agents = []
@@ -290,11 +304,35 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         return {a: flat[s] for a, s in zip(self.agents, self._obs_slices)}
 
     def _ctrl(self, actions: Mapping[str, Any]) -> np.ndarray:
-        """Validate the agents' actions and assemble ``ctrl[1, nu]``."""
+        """Validate the agents' actions and assemble ``ctrl[1, nu]``.
+
+        The fast path handles well-formed arrays with a few cheap checks; anything else goes
+        through :meth:`_ctrl_checked`, which accepts other array-likes or raises a precise error.
+        """
+        agents = self.agents
+        try:
+            if not agents or len(actions) != len(agents):
+                raise KeyError
+            parts = [actions[a] for a in agents]
+            if [getattr(a, "shape", None) for a in parts] != self._act_shapes:
+                raise KeyError
+            flat = np.concatenate(parts)
+        except (KeyError, TypeError, ValueError):
+            return self._ctrl_checked(actions)
+        if flat.dtype.kind not in "fiu" or not math.isfinite(flat.sum()):
+            return self._ctrl_checked(actions)
+        return flat[self._ctrl_from_flat][None].astype(np.float64, copy=False)
+
+    def _ctrl_checked(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """The slow path of :meth:`_ctrl`: full validation with messages naming the problem."""
         if not self.agents:
-            raise ValueError("step() called before reset() or after the episode ended; call reset() first")
+            raise ValueError(
+                "step() called before reset() or after the episode ended; call reset() first"
+            )
         if not isinstance(actions, Mapping):
-            raise ValueError(f"actions must be a dict {{agent: array}}, got {type(actions).__name__}")
+            raise ValueError(
+                f"actions must be a dict {{agent: array}}, got {type(actions).__name__}"
+            )
         if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
             missing = [a for a in self.agents if a not in actions]
             unknown = [a for a in actions if a not in self.agents]
@@ -303,24 +341,18 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
                 f"missing: {missing}, unknown: {unknown}"
             )
         parts = []
-        for agent, dim in zip(self.agents, self._act_dims):
-            a = actions[agent]
-            if type(a) is not np.ndarray:
-                a = np.asarray(a)
-            if a.shape != (dim,):
-                raise ValueError(f"action of {agent} must have shape ({dim},), got {a.shape}")
-            parts.append(a)
-        flat = np.concatenate(parts)
-        if flat.dtype.kind not in "fiu":
-            bad = next(ag for ag, a in zip(self.agents, parts) if a.dtype.kind not in "fiu")
-            dtype = np.asarray(actions[bad]).dtype
-            raise ValueError(f"action of {bad} must be a real-valued array, got dtype {dtype}")
-        # One reduction on the fast path; the exact check only when the sum is not finite.
-        if not math.isfinite(flat.sum()) and not np.isfinite(flat).all():
-            bad = next(ag for ag, a in zip(self.agents, parts) if not np.isfinite(a).all())
-            raise ValueError(f"action of {bad} contains NaN or inf: {actions[bad]}")
-        flat = flat.astype(np.float64, copy=False)
-        return flat[self._ctrl_from_flat][None]
+        for agent, shape in zip(self.agents, self._act_shapes):
+            a = np.asarray(actions[agent])
+            if a.dtype.kind not in "fiu":
+                raise ValueError(
+                    f"action of {agent} must be a real-valued array, got dtype {a.dtype}"
+                )
+            if a.shape != shape:
+                raise ValueError(f"action of {agent} must have shape {shape}, got {a.shape}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"action of {agent} contains NaN or inf: {a}")
+            parts.append(a.astype(np.float64))
+        return np.concatenate(parts)[self._ctrl_from_flat][None]
 
     # -- conversions (the names of mamujoco_v1, so code written for it keeps working) ---------
 
@@ -328,7 +360,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         """Split a single-agent action ``[nu]`` into the agents' actions."""
         action = np.asarray(action)
         if action.shape != (self.model.nu,):
-            raise ValueError(f"global action must have shape ({self.model.nu},), got {action.shape}")
+            raise ValueError(
+                f"global action must have shape ({self.model.nu},), got {action.shape}"
+            )
         flat = action[np.argsort(self._ctrl_from_flat)]
         bounds = np.cumsum([0, *self._act_dims])
         return {a: flat[i:j] for a, i, j in zip(self.possible_agents, bounds[:-1], bounds[1:])}
@@ -342,7 +376,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             self.agents = saved
 
     def __repr__(self) -> str:
-        return f"MaMuJoCoEnv({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk!r})"
+        return (
+            f"MaMuJoCoEnv({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk!r})"
+        )
 
 
 def _task_params(robot: Robot, kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -410,7 +446,9 @@ def _partition(
             wanted = _labels(factorization["globals"])
             bad = [g for g in wanted if g not in by_label]
             if bad:
-                raise ValueError(f"unknown global joint(s) {bad}; {robot.name} has {sorted(by_label)}")
+                raise ValueError(
+                    f"unknown global joint(s) {bad}; {robot.name} has {sorted(by_label)}"
+                )
             globals_ = [by_label[g] for g in wanted]
         where = "agent_factorization"
     elif agent_conf is None:
@@ -464,4 +502,3 @@ def parallel_env(
         render_mode,
         **kwargs,
     )
-

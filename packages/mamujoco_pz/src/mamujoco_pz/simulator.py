@@ -42,14 +42,19 @@ class BatchSimulator:
         self.datas = [mujoco.MjData(model) for _ in range(num_envs)]
         # Live views of each copy's warning counters.
         self._warnings = [d.warning.number for d in self.datas]
+        self._views: dict[str, np.ndarray] = {}
         self.init_qpos = self.datas[0].qpos.ravel().copy()
         self.init_qvel = self.datas[0].qvel.ravel().copy()
         self.dt = model.opt.timestep * frame_skip
 
     def field(self, name: str) -> np.ndarray:
-        """A raw MjData field for the batch, ``[num_envs, size]`` (a view when ``num_envs == 1``)."""
+        """A raw MjData field for the batch, ``[num_envs, size]`` (a live view when ``num_envs == 1``)."""
         if self.num_envs == 1:
-            return getattr(self.datas[0], name).reshape(1, -1)
+            view = self._views.get(name)
+            if view is None:
+                # MjData's buffers never move, so a view made once stays valid.
+                view = self._views[name] = getattr(self.datas[0], name).reshape(1, -1)
+            return view
         return np.stack([getattr(d, name).reshape(-1) for d in self.datas])
 
     def body_field(self, name: str) -> np.ndarray:

@@ -45,7 +45,9 @@ def canonical_scenario(scenario: str) -> str:
     if name not in _MODULES:
         valid = ", ".join(SCENARIOS)
         aliases = ", ".join(f"{a} (= {b})" for a, b in ALIASES.items())
-        raise ValueError(f"unknown scenario {scenario!r}; valid scenarios: {valid}; aliases: {aliases}")
+        raise ValueError(
+            f"unknown scenario {scenario!r}; valid scenarios: {valid}; aliases: {aliases}"
+        )
     return name
 
 

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 from mamujoco_pz.graph import Joint
-from mamujoco_pz.robots.base import Robot, chain_edges, model_from_asset, qpos_qvel_state
-from mamujoco_pz.robots.base import uniform_normal_reset
+from mamujoco_pz.robots.base import (
+    Robot,
+    chain_edges,
+    model_from_asset,
+    qpos_qvel_state,
+    uniform_normal_reset,
+)
 from mamujoco_pz.robots.locomotion import Locomotion, root_x
 
 # Back leg then front leg, in actuator order; addresses count from the end of qpos / qvel.

@@ -1,0 +1,120 @@
+"""Hopper: a planar one-legged hopper with three actuated joints (Gymnasium ``Hopper-v5``).
+
+Partition ``3x1`` (thigh, leg, foot; one joint per agent) is that of ``mamujoco_v1``. As there,
+every velocity an agent observes (its joints' and the root's) is clipped to [-10, 10], the same
+clipping the v5 observation applies to all of ``qvel``.
+
+This module also holds :class:`PlanarLocomotion`, the locomotion task with the position infos
+of the v5 planar walkers (reused by Walker2d and Swimmer).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mamujoco_pz.graph import Joint
+from mamujoco_pz.robots.base import (
+    Params,
+    Robot,
+    chain_edges,
+    model_from_asset,
+    qpos_qvel_state,
+    uniform_reset,
+)
+from mamujoco_pz.robots.locomotion import Locomotion, root_x
+
+if TYPE_CHECKING:
+    from mamujoco_pz.simulator import BatchSimulator
+
+
+@dataclass
+class PlanarLocomotion(Locomotion):
+    """:class:`Locomotion` whose ``extra_infos`` (positions) are reported at reset too.
+
+    Gymnasium v5 reports the positions (``x_position`` ...) at reset; the velocities and reward
+    parts are zero there, so that the info keys are the same at reset and at step.
+    """
+
+    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+        out = super().reset_infos(sim, p)
+        if self.extra_infos is not None:
+            out.update(self.extra_infos(sim, np.zeros((sim.num_envs, 2))))
+        return out
+
+
+def x_z_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+    """``x_position`` and ``z_distance_from_origin`` of the planar root (Hopper, Walker2d)."""
+    qpos = sim.field("qpos")
+    return {
+        "x_position": qpos[:, 0].copy(),
+        "z_distance_from_origin": qpos[:, 1] - sim.init_qpos[1],
+    }
+
+
+X_Z_INFO_KEYS = ("x_position", "z_distance_from_origin")
+
+
+def _in_range(x: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
+    """Strictly inside ``(low, high)``, as the v5 health checks compare."""
+    low, high = bounds
+    return (low < x) & (x < high)
+
+
+def healthy(sim: BatchSimulator, p: Params) -> np.ndarray:
+    """Hopper v5: ``state_vector()[2:]``, the height and the pitch all in their ranges."""
+    qpos, qvel = sim.field("qpos"), sim.field("qvel")
+    # state_vector() is concat(qpos, qvel); [2:] drops the root's x and z.
+    state = np.concatenate([qpos[:, 2:], qvel], axis=1)
+    ok_state = _in_range(state, p["healthy_state_range"]).all(axis=1)
+    ok_z = _in_range(qpos[:, 1], p["healthy_z_range"])
+    ok_angle = _in_range(qpos[:, 2], p["healthy_angle_range"])
+    return ok_state & ok_z & ok_angle
+
+
+def _clipped_velocity(qvel: int) -> dict[str, tuple[tuple[str, int], ...]]:
+    return {"qvel": (("qvel_clip10", qvel),)}
+
+
+# Actuator order; addresses count from the end of qpos / qvel.
+_LEG = ("thigh_joint", "leg_joint", "foot_joint")
+JOINTS = tuple(Joint(name, i - 3, i - 3, i, extra=_clipped_velocity(i - 3)) for i, name in enumerate(_LEG))
+
+# The root's x position is not observed (v5 excludes it); its velocities are, clipped.
+GLOBALS = (
+    Joint("root_x", 0, 0, None, extra={"qpos": (), **_clipped_velocity(0)}),
+    Joint("root_z", 1, 1, None, extra=_clipped_velocity(1)),
+    Joint("root_y", 2, 2, None, extra=_clipped_velocity(2)),
+)
+
+ROBOT = Robot(
+    name="Hopper",
+    gym_id="Hopper-v5",
+    model=model_from_asset("hopper.xml"),
+    frame_skip=4,
+    joints=JOINTS,
+    edges=chain_edges(("foot_joint", "leg_joint", "thigh_joint")),
+    global_joints=GLOBALS,
+    partitions={"3x1": tuple((name,) for name in _LEG)},
+    local_categories=(("qpos", "qvel"), ("qpos",)),
+    state_refs=qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
+    dynamics=PlanarLocomotion(
+        position=root_x,
+        reset=uniform_reset,
+        healthy=healthy,
+        extra_infos=x_z_infos,
+        extra_info_keys=X_Z_INFO_KEYS,
+    ),
+    params={
+        "forward_reward_weight": 1.0,
+        "ctrl_cost_weight": 1e-3,
+        "healthy_reward": 1.0,
+        "terminate_when_unhealthy": True,
+        "healthy_state_range": (-100.0, 100.0),
+        "healthy_z_range": (0.7, float("inf")),
+        "healthy_angle_range": (-0.2, 0.2),
+        "reset_noise_scale": 5e-3,
+    },
+)
