@@ -350,7 +350,7 @@ def test_unknown_agent_action():
 def test_actions_not_a_mapping():
     env = MatrixGameEnv()
     env.reset()
-    with pytest.raises(TypeError, match="dict mapping agent names"):
+    with pytest.raises(ValueError, match="dict mapping agent names"):
         env.step([0.0, 0.0])
 
 
@@ -422,7 +422,7 @@ def test_bad_strip_width(width):
 
 @pytest.mark.parametrize("width", ["0.1", True, [0.1]])
 def test_non_numeric_strip_width(width):
-    with pytest.raises(TypeError, match=r"strip_width must be a positive finite"):
+    with pytest.raises(ValueError, match=r"strip_width must be a positive finite"):
         MatrixGameEnv(strip_width=width)
 
 

@@ -48,7 +48,7 @@ def _resolve_strip_width(variant: str, strip_width: float | None) -> float:
     if strip_width is None:
         return DEFAULT_STRIP_WIDTHS[variant]
     if isinstance(strip_width, bool) or not isinstance(strip_width, numbers.Real):
-        raise TypeError(
+        raise ValueError(
             f"strip_width must be a positive finite real number or None "
             f"(variant default), got {strip_width!r} of type "
             f"{type(strip_width).__name__}"
@@ -111,7 +111,7 @@ def matrix_game_reward(
 
     Raises:
         ValueError: unknown ``variant``, or ``strip_width`` not positive and finite.
-        TypeError: ``strip_width`` is not a real number (or is a bool).
+        ValueError: ``strip_width`` is not a real number (or is a bool).
     """
     width = _resolve_strip_width(variant, strip_width)
     penalty, strip, _ = _reward_parts(x, y, variant, width)
@@ -149,7 +149,7 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
     exactly like `(1, 1)`). A missing or unknown agent, any other shape, a
     non-numeric (including boolean or complex) dtype, or a NaN / infinite value
     raises `ValueError` naming the agent; so does stepping an episode that has
-    ended (call `reset()`). `actions` that is not a dict raises `TypeError`.
+    ended (call `reset()`). `actions` that is not a dict raises `ValueError`.
 
     ## Observation Space
 
@@ -214,7 +214,7 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
 
     An unknown `variant`, a non-positive or non-finite `strip_width`, or a
     `render_mode` other than `None` raises `ValueError` (a non-numeric
-    `strip_width` raises `TypeError`).
+    `strip_width` raises `ValueError`).
 
     The environment is deterministic; the `seed` of `reset` is accepted and
     ignored. Instances are picklable (via `EzPickle`: unpickling rebuilds the
@@ -360,7 +360,7 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
                 "call reset() to start a new episode"
             )
         if not isinstance(actions, Mapping):
-            raise TypeError(
+            raise ValueError(
                 f"actions must be a dict mapping agent names to actions, got "
                 f"{type(actions).__name__}"
             )
