@@ -34,13 +34,25 @@ XY_INFO_KEYS = ("x_position", "y_position", "distance_from_origin", "x_velocity"
 """The non-reward infos of Ant and Humanoid v5 (velocities are zero at reset)."""
 
 
+def clip(x: np.ndarray | float, low: float, high: float) -> np.ndarray:
+    """``np.clip`` (same values, NaN included) without its Python-level overhead."""
+    return np.minimum(np.maximum(x, low), high)
+
+
+def _row_sum(x: np.ndarray) -> np.ndarray:
+    """``x.sum(axis=1)``: the same reduction, called directly."""
+    return np.add.reduce(x, axis=1)
+
+
 @dataclass
 class XYLocomotion(Locomotion):
     """:class:`Locomotion` on the ground plane, as Ant and Humanoid v5 reward it.
 
     The forward reward is the x velocity of a tracked point (Ant's main body, Humanoid's mass
-    centre); the infos are ``XY_INFO_KEYS``. The reward is summed in v5's order,
-    ``(forward + survive) - (ctrl + contact)``, so that it matches bit for bit.
+    centre); the infos are ``XY_INFO_KEYS``. Terms are computed and summed in v5's order,
+    ``(forward + survive) - (ctrl + contact)``, so that the reward matches v5's bit for bit (for a
+    float64 action; v5 takes Ant's control cost of a float32 action in float32). ``healthy`` is
+    required.
 
     Attributes:
         body_param: Name of the task parameter that selects the tracked body (Ant's
@@ -70,7 +82,7 @@ class XYLocomotion(Locomotion):
         forward = velocity[:, 0] * p["forward_reward_weight"]
         ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
         # np.sum(np.square(.)) per row, as v5 (einsum may round differently).
-        ctrl = p["ctrl_cost_weight"] * np.square(ctrl_source).sum(axis=1)
+        ctrl = p["ctrl_cost_weight"] * _row_sum(np.square(ctrl_source))
         contact = self.contact_cost(sim, p)
         survive = self.healthy(sim, p) * float(p["healthy_reward"])
         reward = (forward + survive) - (ctrl + contact)
@@ -82,6 +94,14 @@ class XYLocomotion(Locomotion):
         }
         return reward, parts, self._infos(sim, velocity)
 
+    def contact_cost(self, sim: BatchSimulator, p: Params) -> np.ndarray:
+        forces = sim.field("cfrc_ext")
+        if self.contact == "ant":
+            low, high = p["contact_force_range"]
+            return p["contact_cost_weight"] * _row_sum(np.square(clip(forces, low, high)))
+        low, high = p["contact_cost_range"]
+        return clip(p["contact_cost_weight"] * _row_sum(np.square(forces)), low, high)
+
     def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
         out = {k: np.zeros(sim.num_envs) for k in self.reward_keys}
         out.update(self._infos(sim, np.zeros((sim.num_envs, 2))))
@@ -89,11 +109,11 @@ class XYLocomotion(Locomotion):
 
     @staticmethod
     def _infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
-        xy = sim.field("qpos")[:, :2]
+        xy = sim.field("qpos")[:, :2].copy()
         return {
-            "x_position": xy[:, 0].copy(),
-            "y_position": xy[:, 1].copy(),
-            "distance_from_origin": np.linalg.norm(xy, axis=1),
+            "x_position": xy[:, 0],
+            "y_position": xy[:, 1],
+            "distance_from_origin": np.hypot(xy[:, 0], xy[:, 1]),
             "x_velocity": velocity[:, 0],
             "y_velocity": velocity[:, 1],
         }
@@ -104,7 +124,9 @@ def healthy(sim: BatchSimulator, p: Params) -> np.ndarray:
     qpos, qvel = sim.field("qpos"), sim.field("qvel")
     low, high = p["healthy_z_range"]
     z = qpos[:, 2]
-    finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+    # The sum is finite exactly when every entry is: it cannot overflow, as mj_step resets any
+    # state with an entry beyond 1e10 (mjMAXVAL) before integrating it.
+    finite = np.isfinite(_row_sum(qpos) + _row_sum(qvel))
     return finite & (low <= z) & (z <= high)
 
 
@@ -149,7 +171,7 @@ def _contact_channel(model: mujoco.MjModel, p: Params) -> str:
     name = f"cfrc_ext_clip[{low!r},{high!r}]x{size}"
     if name not in DERIVED:
         DERIVED[name] = DerivedChannel(
-            size, ("cfrc_ext",), lambda get: np.clip(get("cfrc_ext"), low, high)
+            size, ("cfrc_ext",), lambda get: clip(get("cfrc_ext"), low, high)
         )
     return name
 
@@ -191,7 +213,10 @@ ROOT = Joint(
     0,
     0,
     None,
-    extra={"qpos": tuple(("qpos", i) for i in range(2, 7)), "qvel": tuple(("qvel", i) for i in range(6))},
+    extra={
+        "qpos": tuple(("qpos", i) for i in range(2, 7)),
+        "qvel": tuple(("qvel", i) for i in range(6)),
+    },
 )
 """The free torso: its height and orientation, and its six velocities (x, y are not observed)."""
 

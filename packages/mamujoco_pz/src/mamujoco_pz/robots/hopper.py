@@ -80,7 +80,9 @@ def _clipped_velocity(qvel: int) -> dict[str, tuple[tuple[str, int], ...]]:
 
 # Actuator order; addresses count from the end of qpos / qvel.
 _LEG = ("thigh_joint", "leg_joint", "foot_joint")
-JOINTS = tuple(Joint(name, i - 3, i - 3, i, extra=_clipped_velocity(i - 3)) for i, name in enumerate(_LEG))
+JOINTS = tuple(
+    Joint(name, i - 3, i - 3, i, extra=_clipped_velocity(i - 3)) for i, name in enumerate(_LEG)
+)
 
 # The root's x position is not observed (v5 excludes it); its velocities are, clipped.
 GLOBALS = (

@@ -52,7 +52,8 @@ _JOINTS = (
     ("left_elbow", -1, (_L_LOWER_ARM,)),
 )
 JOINTS = tuple(
-    Joint(label, addr, addr, act, bodies=bodies) for act, (label, addr, bodies) in enumerate(_JOINTS)
+    Joint(label, addr, addr, act, bodies=bodies)
+    for act, (label, addr, bodies) in enumerate(_JOINTS)
 )
 
 _ABDOMEN = ("abdomen_x", "abdomen_y", "abdomen_z")
@@ -84,7 +85,10 @@ ROOT = Joint(
     None,
     None,
     None,
-    extra={"qpos": tuple(("qpos", i) for i in range(2, 7)), "qvel": tuple(("qvel", i) for i in range(6))},
+    extra={
+        "qpos": tuple(("qpos", i) for i in range(2, 7)),
+        "qvel": tuple(("qvel", i) for i in range(6)),
+    },
 )
 """The free torso: its height and orientation, and its six velocities (x, y are not observed)."""
 

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mamujoco_pz.robots.ant import clip
 from mamujoco_pz.robots.base import Dynamics, Params, Robot, model_from_asset, uniform_reset
 from mamujoco_pz.robots.humanoid import (
     EDGES,
@@ -46,10 +47,10 @@ class StandupDynamics(Dynamics):
 
     def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
         uph = p["uph_cost_weight"] * sim.field("qpos")[:, 2] / sim.model.opt.timestep
-        ctrl = p["ctrl_cost_weight"] * np.square(sim.field("ctrl")).sum(axis=1)
+        ctrl = p["ctrl_cost_weight"] * np.add.reduce(np.square(sim.field("ctrl")), axis=1)
         low, high = p["impact_cost_range"]
-        impact = p["impact_cost_weight"] * np.square(sim.field("cfrc_ext")).sum(axis=1)
-        impact = np.clip(impact, low, high)
+        impact = p["impact_cost_weight"] * np.add.reduce(np.square(sim.field("cfrc_ext")), axis=1)
+        impact = clip(impact, low, high)
         reward = uph - ctrl - impact + 1
         parts = {"reward_linup": uph, "reward_quadctrl": -ctrl, "reward_impact": -impact}
         return reward, parts, self._infos(sim)
@@ -64,11 +65,11 @@ class StandupDynamics(Dynamics):
 
     @staticmethod
     def _infos(sim: BatchSimulator) -> dict[str, np.ndarray]:
-        qpos = sim.field("qpos")
+        xyz = sim.field("qpos")[:, :3].copy()
         return {
-            "x_position": qpos[:, 0].copy(),
-            "y_position": qpos[:, 1].copy(),
-            "z_distance_from_origin": qpos[:, 2] - sim.init_qpos[2],
+            "x_position": xyz[:, 0],
+            "y_position": xyz[:, 1],
+            "z_distance_from_origin": xyz[:, 2] - sim.init_qpos[2],
         }
 
 
