@@ -41,20 +41,33 @@ def run_against_gymnasium(
     (without a new seed) whenever an episode ends, so the reset noise streams must agree too.
 
     Returns:
-        The largest absolute difference of state, reward, and the number of mismatched
-        terminated / truncated flags, plus the number of episodes seen.
+        The largest absolute difference of state, reward and of the infos both envs report
+        (``info``, with ``info_keys`` the number of shared keys), the number of mismatched
+        terminated / truncated flags, and the number of episodes seen.
     """
     ours = parallel_env(scenario, agent_conf, max_cycles=max_cycles, **kwargs)
     rng = np.random.default_rng(seed + 12345)
     ours.reset(seed=seed)
     ref_obs, _ = gym_env.reset(seed=seed)
-    diff = {"state": float(np.abs(ours.state() - ref_obs).max()), "reward": 0.0, "flags": 0}
+    diff = {
+        "state": float(np.abs(ours.state() - ref_obs).max()),
+        "reward": 0.0,
+        "info": 0.0,
+        "info_keys": 0,
+        "flags": 0,
+    }
     episodes = 1
     low, high = gym_env.action_space.low, gym_env.action_space.high
     for _ in range(steps):
         action = rng.uniform(low, high).astype(np.float32)
-        _, rewards, terms, truncs, _ = ours.step(ours.map_global_action_to_local_actions(action))
-        ref_obs, ref_r, ref_term, ref_trunc, _ = gym_env.step(action)
+        _, rewards, terms, truncs, infos = ours.step(
+            ours.map_global_action_to_local_actions(action)
+        )
+        ref_obs, ref_r, ref_term, ref_trunc, ref_info = gym_env.step(action)
+        shared = [k for k in infos["agent_0"] if k in ref_info and np.ndim(ref_info[k]) == 0]
+        diff["info_keys"] = len(shared)
+        for k in shared:
+            diff["info"] = max(diff["info"], abs(float(infos["agent_0"][k]) - float(ref_info[k])))
         diff["state"] = max(diff["state"], float(np.abs(ours.state() - ref_obs).max()))
         diff["reward"] = max(diff["reward"], abs(rewards["agent_0"] - float(ref_r)))
         diff["flags"] += int(terms["agent_0"] != ref_term) + int(truncs["agent_0"] != ref_trunc)

@@ -128,6 +128,7 @@ def test_matches_gymnasium(scenario):
     )
     # Gymnasium computes Ant's control cost on the float32 action in float32 (~1e-7 off).
     assert diff["state"] < TOL and diff["reward"] < TOL and diff["flags"] == 0, diff
+    assert diff["info"] <= TOL and diff["info_keys"] >= 2, diff  # infos match v5
     assert diff["episodes"] >= 10, diff
     if scenario != "HumanoidStandup":  # it never terminates; the others must, here
         assert diff["episodes"] > 11, diff
@@ -162,6 +163,7 @@ def test_matches_gymnasium_with_params(scenario, kwargs):
         scenario, None, gym_env, steps=240, seed=5, max_cycles=max_cycles, **kwargs
     )
     assert diff["state"] < TOL and diff["reward"] < TOL and diff["flags"] == 0, diff
+    assert diff["info"] <= TOL and diff["info_keys"] >= 2, diff  # infos match v5
 
 
 @pytest.mark.parametrize("scenario", ROBOTS)

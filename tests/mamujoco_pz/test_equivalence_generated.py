@@ -206,6 +206,7 @@ def test_swimmer_matches_gymnasium(conf, tmp_path):
         "ManyAgentSwimmer", conf, gym_env, steps=1000, seed=3, max_cycles=300
     )
     assert diff["state"] <= TOL and diff["reward"] <= TOL and diff["flags"] == 0, diff
+    assert diff["info"] <= TOL and diff["info_keys"] >= 2, diff  # infos match v5
     assert diff["episodes"] >= 4
 
 
@@ -215,6 +216,7 @@ def test_ant_matches_gymnasium(conf, tmp_path):
     diff = run_against_gymnasium("ManyAgentAnt", conf, gym_env, steps=1000, seed=5, max_cycles=200)
     # Gymnasium takes the control cost in float32 (the action's dtype): ~1e-7 off ours.
     assert diff["state"] <= TOL and diff["reward"] <= TOL and diff["flags"] == 0, diff
+    assert diff["info"] <= TOL and diff["info_keys"] >= 2, diff  # infos match v5
     assert diff["episodes"] >= 5
 
 

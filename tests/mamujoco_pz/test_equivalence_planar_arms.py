@@ -184,6 +184,7 @@ def test_matches_gymnasium(scenario, conf, max_cycles):
     gym_env = gymnasium.make(f"{scenario}-v5", max_episode_steps=max_cycles)
     diff = run_against_gymnasium(scenario, conf, gym_env, steps=1000, seed=5, max_cycles=max_cycles)
     assert diff["state"] <= TOL and diff["reward"] <= TOL and diff["flags"] == 0, diff
+    assert diff["info"] <= TOL and diff["info_keys"] >= 2, diff  # infos match v5
     assert diff["episodes"] >= 5, diff
 
 
@@ -195,6 +196,7 @@ def test_task_params_match_gymnasium(scenario, conf, params):
         scenario, conf, gym_env, steps=300, seed=2, max_cycles=50, **params
     )
     assert diff["state"] <= TOL and diff["reward"] <= TOL and diff["flags"] == 0, diff
+    assert diff["info"] <= TOL and diff["info_keys"] >= 2, diff  # infos match v5
     assert diff["episodes"] >= 3, diff
 
 

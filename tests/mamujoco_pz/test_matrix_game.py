@@ -8,9 +8,10 @@ import warnings
 
 import numpy as np
 import pytest
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
+
 from mamujoco_pz import matrix_game_v0
 from mamujoco_pz.matrix_game import MatrixGameEnv, matrix_game_reward
-from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 AGENTS = ["agent_0", "agent_1"]
 # The only warning the PettingZoo tests may raise: the spec asks for a (1,)
@@ -73,9 +74,7 @@ def test_published_reward_points(x, y, expected):
 def test_paper_reward_points(x, y, expected):
     got = matrix_game_reward(x, y, variant="paper")
     assert got == pytest.approx(expected, rel=1e-9, abs=1e-12)
-    assert env_reward(x, y, variant="paper") == pytest.approx(
-        expected, rel=1e-6, abs=1e-6
-    )
+    assert env_reward(x, y, variant="paper") == pytest.approx(expected, rel=1e-6, abs=1e-6)
 
 
 def test_optimum_values_exact():
@@ -393,16 +392,12 @@ def test_accepted_action_forms(good):
     env.reset()
     _, rewards, *_ = env.step({"agent_0": good, "agent_1": good})
     assert rewards["agent_0"] == pytest.approx(
-        matrix_game_reward(
-            float(np.asarray(good).reshape(())), float(np.asarray(good).reshape(()))
-        )
+        matrix_game_reward(float(np.asarray(good).reshape(())), float(np.asarray(good).reshape(())))
     )
 
 
 def test_unknown_variant():
-    with pytest.raises(
-        ValueError, match=r"unknown variant 'foo'.*'published'.*'paper'"
-    ):
+    with pytest.raises(ValueError, match=r"unknown variant 'foo'.*'published'.*'paper'"):
         MatrixGameEnv(variant="foo")
     with pytest.raises(ValueError, match=r"unknown variant 'foo'.*'published'"):
         matrix_game_reward(0.0, 0.0, variant="foo")

@@ -158,7 +158,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
                 )
                 for p in parts
             ]
-        layout = FeatureLayout(model, [state_refs, *obs_refs], robot.derived)
+        layout = FeatureLayout(
+            model, [state_refs, *obs_refs], robot.derived_channels(model, self.params)
+        )
         self._layout = layout
         self._state_index = layout.index(state_refs)
         obs_index = [layout.index(r) for r in obs_refs]

@@ -239,9 +239,7 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
         strip_width: float | None = None,
         render_mode: str | None = None,
     ) -> None:
-        EzPickle.__init__(
-            self, variant=variant, strip_width=strip_width, render_mode=render_mode
-        )
+        EzPickle.__init__(self, variant=variant, strip_width=strip_width, render_mode=render_mode)
         self.strip_width: float = _resolve_strip_width(variant, strip_width)
         self.variant: str = variant
         if render_mode is not None:
@@ -293,9 +291,7 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
 
     def state(self) -> np.ndarray:
         """The global state: both observations concatenated, ``[1.0, 1.0]``."""
-        return np.full(
-            self.state_space.shape, OBSERVATION_VALUE, dtype=self.state_space.dtype
-        )
+        return np.full(self.state_space.shape, OBSERVATION_VALUE, dtype=self.state_space.dtype)
 
     # ------------------------------------------------------------------ episode
     def reset(
@@ -320,8 +316,7 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
             arr = np.asarray(action)
         except Exception as err:  # e.g. ragged nested sequences
             raise ValueError(
-                f"action for agent {agent!r} could not be converted to an array "
-                f"({err}); {allowed}"
+                f"action for agent {agent!r} could not be converted to an array ({err}); {allowed}"
             ) from err
         if arr.dtype.kind not in "iuf":
             raise ValueError(
@@ -329,14 +324,10 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
                 f"(value {action!r}); {allowed}"
             )
         if arr.shape not in ((), (1,)):
-            raise ValueError(
-                f"action for agent {agent!r} has shape {arr.shape}; {allowed}"
-            )
+            raise ValueError(f"action for agent {agent!r} has shape {arr.shape}; {allowed}")
         value = float(arr.reshape(()))
         if not math.isfinite(value):
-            raise ValueError(
-                f"action for agent {agent!r} is not finite ({value}); {allowed}"
-            )
+            raise ValueError(f"action for agent {agent!r} is not finite ({value}); {allowed}")
         return min(1.0, max(-1.0, value))
 
     def step(
@@ -367,8 +358,7 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
         unknown = [agent for agent in actions if agent not in self.agents]
         if unknown:
             raise ValueError(
-                f"actions given for unknown agent(s) {unknown}; the live agents "
-                f"are {self.agents}"
+                f"actions given for unknown agent(s) {unknown}; the live agents are {self.agents}"
             )
         missing = [agent for agent in self.agents if agent not in actions]
         if missing:

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from mamujoco_pz.matrix_game import MatrixGameEnv
 from pettingzoo import AECEnv
 from pettingzoo.utils import parallel_to_aec
+
+from mamujoco_pz.matrix_game import MatrixGameEnv
 
 __all__ = ["env", "parallel_env", "raw_env"]
 

@@ -89,9 +89,19 @@ def uniform_normal_reset(
     return qpos, qvel
 
 
+def clip(x: np.ndarray | float, low: float, high: float) -> np.ndarray:
+    """``np.clip`` (same values, NaN included) without its Python-level overhead."""
+    return np.minimum(np.maximum(x, low), high)
+
+
+def row_sum(x: np.ndarray) -> np.ndarray:
+    """``x.sum(axis=1)``, called directly (the same reduction, so the same rounding, as v5)."""
+    return np.add.reduce(x, axis=1)
+
+
 def ctrl_cost(action: np.ndarray, weight: float) -> np.ndarray:
     """``weight * sum(action**2)`` per copy (on the action as given, before ctrlrange clamping)."""
-    return weight * np.einsum("ij,ij->i", action, action)
+    return weight * row_sum(np.square(action))
 
 
 @dataclass(frozen=True)
@@ -111,11 +121,11 @@ class Robot:
         state_refs: ``state_refs(model, params) -> refs`` of the Gymnasium v5 observation.
         dynamics: Reward, termination and reset rules.
         params: Default task parameters (reward weights, noise scale ...); user kwargs override.
-        derived: Robot-specific derived channels.
+        derived: Robot-specific derived channels, or ``derived(model, params) -> channels``
+            for channels that depend on the task parameters.
         max_episode_steps: Gymnasium's registered time limit for the v5 env.
         rne_post_constraint: Call ``mj_rnePostConstraint`` after every step (Gymnasium does;
             only needed when ``cfrc_ext`` is read, which is detected automatically too).
-        default_conf: The partition used when ``agent_conf`` is None and obsk is not None.
     """
 
     name: str
@@ -130,9 +140,16 @@ class Robot:
     state_refs: Callable[[mujoco.MjModel, Params], list[Ref]]
     dynamics: Dynamics
     params: Mapping[str, Any] = field(default_factory=dict)
-    derived: Mapping[str, DerivedChannel] = field(default_factory=dict)
+    derived: (
+        Mapping[str, DerivedChannel]
+        | Callable[[mujoco.MjModel, Params], Mapping[str, DerivedChannel]]
+    ) = field(default_factory=dict)
     max_episode_steps: int = 1000
     rne_post_constraint: bool = False
+
+    def derived_channels(self, model: mujoco.MjModel, p: Params) -> Mapping[str, DerivedChannel]:
+        """The robot's derived channels for this model and these task parameters."""
+        return self.derived(model, p) if callable(self.derived) else self.derived
 
 
 def qpos_qvel_state(skip_qpos: int, qvel_channel: str = "qvel") -> Callable[..., list[Ref]]:

@@ -10,7 +10,7 @@ from mamujoco_pz.robots.base import (
     qpos_qvel_state,
     uniform_normal_reset,
 )
-from mamujoco_pz.robots.locomotion import Locomotion, root_x
+from mamujoco_pz.robots.locomotion import X_INFO_KEYS, Locomotion, root_x, x_infos
 
 # Back leg then front leg, in actuator order; addresses count from the end of qpos / qvel.
 _LEGS = ("bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot")
@@ -40,7 +40,9 @@ ROBOT = Robot(
     },
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=1),
-    dynamics=Locomotion(position=root_x, reset=uniform_normal_reset),
+    dynamics=Locomotion(
+        position=root_x, reset=uniform_normal_reset, infos=x_infos, info_names=X_INFO_KEYS
+    ),
     params={
         "forward_reward_weight": 1.0,
         "ctrl_cost_weight": 0.1,

@@ -3,14 +3,10 @@
 Partition ``3x1`` (thigh, leg, foot; one joint per agent) is that of ``mamujoco_v1``. As there,
 every velocity an agent observes (its joints' and the root's) is clipped to [-10, 10], the same
 clipping the v5 observation applies to all of ``qvel``.
-
-This module also holds :class:`PlanarLocomotion`, the locomotion task with the position infos
-of the v5 planar walkers (reused by Walker2d and Swimmer).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -24,37 +20,10 @@ from mamujoco_pz.robots.base import (
     qpos_qvel_state,
     uniform_reset,
 )
-from mamujoco_pz.robots.locomotion import Locomotion, root_x
+from mamujoco_pz.robots.locomotion import X_Z_INFO_KEYS, Locomotion, root_x, x_z_infos
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import BatchSimulator
-
-
-@dataclass
-class PlanarLocomotion(Locomotion):
-    """:class:`Locomotion` whose ``extra_infos`` (positions) are reported at reset too.
-
-    Gymnasium v5 reports the positions (``x_position`` ...) at reset; the velocities and reward
-    parts are zero there, so that the info keys are the same at reset and at step.
-    """
-
-    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
-        out = super().reset_infos(sim, p)
-        if self.extra_infos is not None:
-            out.update(self.extra_infos(sim, np.zeros((sim.num_envs, 2))))
-        return out
-
-
-def x_z_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
-    """``x_position`` and ``z_distance_from_origin`` of the planar root (Hopper, Walker2d)."""
-    qpos = sim.field("qpos")
-    return {
-        "x_position": qpos[:, 0].copy(),
-        "z_distance_from_origin": qpos[:, 1] - sim.init_qpos[1],
-    }
-
-
-X_Z_INFO_KEYS = ("x_position", "z_distance_from_origin")
 
 
 def _in_range(x: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
@@ -102,12 +71,12 @@ ROBOT = Robot(
     partitions={"3x1": tuple((name,) for name in _LEG)},
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
-    dynamics=PlanarLocomotion(
+    dynamics=Locomotion(
         position=root_x,
         reset=uniform_reset,
         healthy=healthy,
-        extra_infos=x_z_infos,
-        extra_info_keys=X_Z_INFO_KEYS,
+        infos=x_z_infos,
+        info_names=X_Z_INFO_KEYS,
     ),
     params={
         "forward_reward_weight": 1.0,

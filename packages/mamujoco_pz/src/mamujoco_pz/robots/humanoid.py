@@ -19,9 +19,8 @@ import mujoco
 import numpy as np
 
 from mamujoco_pz.graph import Joint, Ref
-from mamujoco_pz.robots.ant import XYLocomotion
 from mamujoco_pz.robots.base import Params, Robot, model_from_asset, uniform_reset
-from mamujoco_pz.robots.locomotion import mass_center_xy
+from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, mass_center_xy, xy_infos
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import BatchSimulator
@@ -160,12 +159,14 @@ ROBOT = Robot(
     partitions=PARTITIONS,
     local_categories=LOCAL_CATEGORIES,
     state_refs=state_refs,
-    dynamics=XYLocomotion(
+    dynamics=Locomotion(
         position=mass_center_xy,
         reset=uniform_reset,
         healthy=healthy,
         contact="humanoid",
         ctrl_on_data=True,
+        infos=xy_infos,
+        info_names=XY_INFO_KEYS,
     ),
     params=PARAMS,
     max_episode_steps=1000,

@@ -23,8 +23,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mamujoco_pz.robots.ant import clip
-from mamujoco_pz.robots.base import Dynamics, Params, Robot, model_from_asset, uniform_reset
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Params,
+    Robot,
+    clip,
+    model_from_asset,
+    row_sum,
+    uniform_reset,
+)
 from mamujoco_pz.robots.humanoid import (
     EDGES,
     JOINTS,
@@ -47,9 +54,9 @@ class StandupDynamics(Dynamics):
 
     def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
         uph = p["uph_cost_weight"] * sim.field("qpos")[:, 2] / sim.model.opt.timestep
-        ctrl = p["ctrl_cost_weight"] * np.add.reduce(np.square(sim.field("ctrl")), axis=1)
+        ctrl = p["ctrl_cost_weight"] * row_sum(np.square(sim.field("ctrl")))
         low, high = p["impact_cost_range"]
-        impact = p["impact_cost_weight"] * np.add.reduce(np.square(sim.field("cfrc_ext")), axis=1)
+        impact = p["impact_cost_weight"] * row_sum(np.square(sim.field("cfrc_ext")))
         impact = clip(impact, low, high)
         reward = uph - ctrl - impact + 1
         parts = {"reward_linup": uph, "reward_quadctrl": -ctrl, "reward_impact": -impact}

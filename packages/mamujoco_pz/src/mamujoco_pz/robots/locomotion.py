@@ -1,4 +1,5 @@
-"""The forward-locomotion task shared by HalfCheetah, Hopper, Walker2d, Swimmer, Ant and Humanoid.
+"""The forward-locomotion task shared by HalfCheetah, Hopper, Walker2d, Swimmer, Ant, Humanoid
+and the generated ManyAgent robots.
 
 Gymnasium v5 rewards all of these robots with the same terms, switched on per robot:
 
@@ -10,50 +11,93 @@ term                    value (per copy)
 ``reward_survive``      ``healthy_reward`` while healthy (robots with a health check)
 ``reward_contact``      ``-contact_cost_weight * sum(clip(cfrc_ext)**2)`` (Ant, Humanoid)
 ======================  ===========================================================
+
+and sums them as v5 does, ``(forward + survive) - (ctrl + contact)``, so that rewards agree to
+the last bit for a float64 action.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+import mujoco
 import numpy as np
 
-from mamujoco_pz.robots.base import Dynamics, Params, ctrl_cost
+from mamujoco_pz.robots.base import Dynamics, Params, clip, row_sum
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import BatchSimulator
 
-PositionFn = Callable[["BatchSimulator"], np.ndarray]
+PositionFn = Callable[["BatchSimulator", Params], np.ndarray]
 """``[N, 1]`` (x) or ``[N, 2]`` (x, y) position whose change is the forward velocity."""
 HealthFn = Callable[["BatchSimulator", Params], np.ndarray]
+InfoFn = Callable[["BatchSimulator", np.ndarray], dict[str, np.ndarray]]
+"""``infos(sim, velocity[N, 1 or 2]) -> {name: [N]}``: the v5 infos beyond ``x_velocity``."""
 
 
-def root_x(sim: BatchSimulator) -> np.ndarray:
+# -- tracked positions --------------------------------------------------------------------------
+
+
+def root_x(sim: BatchSimulator, p: Params) -> np.ndarray:
     """``qpos[0]`` (planar robots)."""
     return sim.field("qpos")[:, :1].copy()
 
 
-def root_xy(sim: BatchSimulator) -> np.ndarray:
+def root_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
     """``qpos[0:2]`` (Swimmer)."""
     return sim.field("qpos")[:, :2].copy()
 
 
-def body_xy(body: int) -> PositionFn:
-    """``xpos[body, :2]`` (Ant's main body)."""
+def main_body_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
+    """``xpos[main_body, :2]`` (Ant; ``main_body`` is a body id or name)."""
+    body = p["main_body"]
+    if isinstance(body, str):
+        body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, body)
+    return sim.body_field("xpos")[:, body, :2].copy()
 
-    def pos(sim: BatchSimulator) -> np.ndarray:
-        return sim.body_field("xpos")[:, body, :2].copy()
 
-    return pos
-
-
-def mass_center_xy(sim: BatchSimulator) -> np.ndarray:
+def mass_center_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
     """Mass-weighted mean of ``xipos`` over bodies (Humanoid), ``[N, 2]``."""
     mass = sim.model.body_mass
-    xipos = sim.body_field("xipos")
-    return (np.einsum("b,nbj->nj", mass, xipos) / mass.sum())[:, :2].copy()
+    return np.einsum("b,nbj->nj", mass, sim.body_field("xipos")[:, :, :2]) / mass.sum()
+
+
+# -- v5 infos -----------------------------------------------------------------------------------
+
+
+def x_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+    """``x_position`` (HalfCheetah)."""
+    return {"x_position": sim.field("qpos")[:, 0].copy()}
+
+
+def x_z_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+    """``x_position`` and ``z_distance_from_origin`` of the planar root (Hopper, Walker2d)."""
+    qpos = sim.field("qpos")
+    return {
+        "x_position": qpos[:, 0].copy(),
+        "z_distance_from_origin": qpos[:, 1] - sim.init_qpos[1],
+    }
+
+
+def xy_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+    """Positions in the plane and the y velocity (Swimmer, Ant, Humanoid)."""
+    xy = sim.field("qpos")[:, :2].copy()
+    return {
+        "x_position": xy[:, 0],
+        "y_position": xy[:, 1],
+        "distance_from_origin": np.hypot(xy[:, 0], xy[:, 1]),
+        "y_velocity": velocity[:, 1].copy(),
+    }
+
+
+X_INFO_KEYS = ("x_position",)
+X_Z_INFO_KEYS = ("x_position", "z_distance_from_origin")
+XY_INFO_KEYS = ("x_position", "y_position", "distance_from_origin", "y_velocity")
+
+
+# -- the task -----------------------------------------------------------------------------------
 
 
 @dataclass
@@ -61,14 +105,15 @@ class Locomotion(Dynamics):
     """Forward locomotion with optional health and contact terms.
 
     Attributes:
-        position: What moves forward (its first coordinate is the x velocity).
-        healthy: ``healthy(sim, params) -> [N] bool``, or None for robots without a health check.
-        contact: "ant" (cost on clipped cfrc_ext), "humanoid" (cost on raw cfrc_ext, the cost
-            clipped to a range) or None.
-        ctrl_on_data: Take the control cost on ``data.ctrl`` (clamped) as Humanoid v5 does,
-            instead of the raw action.
+        position: What moves forward (its first coordinate gives the x velocity).
         reset: Reset-noise rule, ``reset(rng, qpos0, qvel0, scale)``.
-        extra_infos: ``fn(sim, before, xy_velocity) -> dict`` of other infos.
+        healthy: ``healthy(sim, params) -> [N] bool``, or None for robots without a health check.
+        contact: "ant" (cost on cfrc_ext clipped to ``contact_force_range``), "humanoid" (cost
+            on raw cfrc_ext, the cost clipped to ``contact_cost_range``) or None.
+        ctrl_on_data: Take the control cost on ``data.ctrl`` as Humanoid v5 does (the same
+            values as the action, in float64) instead of the action as given.
+        infos: The other v5 infos (positions); reported at reset too, with zero velocity.
+        info_names: The keys ``infos`` returns.
     """
 
     position: PositionFn
@@ -76,8 +121,8 @@ class Locomotion(Dynamics):
     healthy: HealthFn | None = None
     contact: str | None = None
     ctrl_on_data: bool = False
-    extra_infos: Callable[..., dict[str, np.ndarray]] | None = None
-    extra_info_keys: tuple[str, ...] = ()
+    infos: InfoFn | None = None
+    info_names: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
         keys = ["reward_forward", "reward_ctrl"]
@@ -86,38 +131,35 @@ class Locomotion(Dynamics):
         if self.healthy is not None:
             keys.append("reward_survive")
         self.reward_keys = tuple(keys)
-        self.info_keys = ("x_velocity",) + tuple(self.extra_info_keys)
+        self.info_keys = ("x_velocity", *self.info_names)
 
     def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
-        return self.position(sim)
+        return self.position(sim, p)
 
     def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
-        velocity = (self.position(sim) - before) / sim.dt
-        forward = p["forward_reward_weight"] * velocity[:, 0]
+        velocity = (self.position(sim, p) - before) / sim.dt
+        forward = velocity[:, 0] * p["forward_reward_weight"]
         ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
-        ctrl = ctrl_cost(ctrl_source, p["ctrl_cost_weight"])
-        reward = forward - ctrl
+        ctrl = p["ctrl_cost_weight"] * row_sum(np.square(ctrl_source))
         parts = {"reward_forward": forward, "reward_ctrl": -ctrl}
-        if self.contact is not None:
-            contact = self.contact_cost(sim, p)
-            reward = reward - contact
-            parts["reward_contact"] = -contact
+        gains, costs = forward, ctrl
         if self.healthy is not None:
             survive = self.healthy(sim, p) * float(p["healthy_reward"])
-            reward = reward + survive
+            gains = gains + survive
             parts["reward_survive"] = survive
-        infos = {"x_velocity": velocity[:, 0]}
-        if self.extra_infos is not None:
-            infos.update(self.extra_infos(sim, velocity))
-        return reward, parts, infos
+        if self.contact is not None:
+            contact = self.contact_cost(sim, p)
+            costs = costs + contact
+            parts["reward_contact"] = -contact
+        return gains - costs, parts, self._infos(sim, velocity)
 
     def contact_cost(self, sim: BatchSimulator, p: Params) -> np.ndarray:
         forces = sim.field("cfrc_ext")
         if self.contact == "ant":
-            lo, hi = p["contact_force_range"]
-            return p["contact_cost_weight"] * np.sum(np.square(np.clip(forces, lo, hi)), axis=1)
-        lo, hi = p["contact_cost_range"]
-        return np.clip(p["contact_cost_weight"] * np.sum(np.square(forces), axis=1), lo, hi)
+            low, high = p["contact_force_range"]
+            return p["contact_cost_weight"] * row_sum(np.square(clip(forces, low, high)))
+        low, high = p["contact_cost_range"]
+        return clip(p["contact_cost_weight"] * row_sum(np.square(forces)), low, high)
 
     def terminated(self, sim: BatchSimulator, p: Params) -> np.ndarray | None:
         if self.healthy is None or not p.get("terminate_when_unhealthy", True):
@@ -126,3 +168,14 @@ class Locomotion(Dynamics):
 
     def reset_state(self, rng, init_qpos, init_qvel, p):
         return self.reset(rng, init_qpos, init_qvel, p["reset_noise_scale"])
+
+    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+        out = {k: np.zeros(sim.num_envs) for k in self.reward_keys}
+        out.update(self._infos(sim, np.zeros((sim.num_envs, 2))))
+        return out
+
+    def _infos(self, sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+        out = {"x_velocity": velocity[:, 0]}
+        if self.infos is not None:
+            out.update(self.infos(sim, velocity))
+        return out

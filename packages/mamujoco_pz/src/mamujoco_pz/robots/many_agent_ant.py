@@ -142,7 +142,7 @@ def _robot(agent_conf: str) -> Robot:
         state_refs=ant.state_refs,
         dynamics=ant.DYNAMICS,
         params=ant.PARAMS,
-        derived=ant.DERIVED,
+        derived=ant.derived,
         # The contact cost reads cfrc_ext even when the observation does not.
         rne_post_constraint=True,
     )

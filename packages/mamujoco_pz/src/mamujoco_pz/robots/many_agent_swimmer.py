@@ -15,9 +15,7 @@ from typing import TYPE_CHECKING
 from mamujoco_pz.graph import Joint
 from mamujoco_pz.robots import generated_assets
 from mamujoco_pz.robots.base import Params, Robot, chain_edges, qpos_qvel_state, uniform_reset
-from mamujoco_pz.robots.hopper import PlanarLocomotion
-from mamujoco_pz.robots.locomotion import root_xy
-from mamujoco_pz.robots.swimmer import xy_infos
+from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, root_xy, xy_infos
 
 if TYPE_CHECKING:
     import mujoco
@@ -65,11 +63,8 @@ def _robot(agent_conf: str) -> Robot:
         local_categories=(("qpos", "qvel"), ("qpos",)),
         state_refs=qpos_qvel_state(skip_qpos=2),
         # Swimmer v5's task and infos, as in swimmer.py.
-        dynamics=PlanarLocomotion(
-            position=root_xy,
-            reset=uniform_reset,
-            extra_infos=xy_infos,
-            extra_info_keys=("x_position", "y_position", "distance_from_origin", "y_velocity"),
+        dynamics=Locomotion(
+            position=root_xy, reset=uniform_reset, infos=xy_infos, info_names=XY_INFO_KEYS
         ),
         params={
             "forward_reward_weight": 1.0,

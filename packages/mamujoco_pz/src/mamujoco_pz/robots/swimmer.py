@@ -11,26 +11,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from mamujoco_pz.graph import Joint
 from mamujoco_pz.robots.base import Robot, model_from_asset, qpos_qvel_state, uniform_reset
-from mamujoco_pz.robots.hopper import PlanarLocomotion
-from mamujoco_pz.robots.locomotion import root_xy
+from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, root_xy, xy_infos
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
-
-
-def xy_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
-    """The v5 position infos, and the y velocity (``x_velocity`` is reported by Locomotion)."""
-    xy = sim.field("qpos")[:, :2]
-    return {
-        "x_position": xy[:, 0].copy(),
-        "y_position": xy[:, 1].copy(),
-        "distance_from_origin": np.linalg.norm(xy, axis=1),
-        "y_velocity": velocity[:, 1].copy(),
-    }
+    pass
 
 
 # Reference labels; qpos / qvel addresses count from the end.
@@ -52,11 +38,8 @@ ROBOT = Robot(
     partitions={"2x1": (("rot2",), ("rot3",))},
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=2),
-    dynamics=PlanarLocomotion(
-        position=root_xy,
-        reset=uniform_reset,
-        extra_infos=xy_infos,
-        extra_info_keys=("x_position", "y_position", "distance_from_origin", "y_velocity"),
+    dynamics=Locomotion(
+        position=root_xy, reset=uniform_reset, infos=xy_infos, info_names=XY_INFO_KEYS
     ),
     params={
         "forward_reward_weight": 1.0,

@@ -30,8 +30,7 @@ from mamujoco_pz.robots.base import (
     qpos_qvel_state,
     uniform_reset,
 )
-from mamujoco_pz.robots.hopper import X_Z_INFO_KEYS, PlanarLocomotion, x_z_infos
-from mamujoco_pz.robots.locomotion import root_x
+from mamujoco_pz.robots.locomotion import X_Z_INFO_KEYS, Locomotion, root_x, x_z_infos
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import BatchSimulator
@@ -94,12 +93,12 @@ ROBOT = Robot(
     },
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
-    dynamics=PlanarLocomotion(
+    dynamics=Locomotion(
         position=root_x,
         reset=uniform_reset,
         healthy=healthy,
-        extra_infos=x_z_infos,
-        extra_info_keys=X_Z_INFO_KEYS,
+        infos=x_z_infos,
+        info_names=X_Z_INFO_KEYS,
     ),
     params={
         "forward_reward_weight": 1.0,
