@@ -111,6 +111,24 @@ def test_wrong_dtype(env):
         env.step(actions)
 
 
+def test_bool_actions_are_rejected(env):
+    actions = zeros(env)
+    actions["agent_0"] = np.array([True, False, True])
+    with pytest.raises(
+        ValueError, match=r"action of agent_0 must be a real-valued array, got dtype bool"
+    ):
+        env.step(actions)
+
+
+def test_lists_are_accepted(env):
+    actions = {a: [0.1, -0.2, 0.3] for a in env.agents}
+    ref = parallel_env("HalfCheetah", "2x3")
+    ref.reset(seed=0)
+    obs, *_ = env.step(actions)
+    ref_obs, *_ = ref.step({a: np.array(v) for a, v in actions.items()})
+    np.testing.assert_array_equal(obs["agent_0"], ref_obs["agent_0"])
+
+
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite(env, bad):
     actions = zeros(env)

@@ -128,6 +128,29 @@ class FeatureLayout:
             out[i] = self._offsets[ch] + idx % size
         return out
 
+    def builder(self, raw: Callable[[str], np.ndarray], stable: bool) -> Callable[[], np.ndarray]:
+        """A zero-argument :meth:`build` bound to one source of raw fields.
+
+        Args:
+            raw: ``raw(field) -> [num_envs, size]``.
+            stable: ``raw`` returns the same live view on every call (one copy of MjData), so the
+                views can be fetched once here instead of on every step.
+        """
+        if not stable:
+            return lambda: self.build(raw)
+        views = [None if ch in self._derived_fns else raw(ch) for ch in self.channels]
+        fns = [self._derived_fns.get(ch) for ch in self.channels]
+        if all(fn is None for fn in fns):
+            if len(views) == 1:
+                return lambda: views[0].astype(np.float64)
+            return lambda: np.concatenate(views, axis=1)
+
+        def build() -> np.ndarray:
+            parts = [v if fn is None else fn(raw) for v, fn in zip(views, fns)]
+            return np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0].astype(np.float64)
+
+        return build
+
     def build(self, raw: Callable[[str], np.ndarray]) -> np.ndarray:
         """Concatenate the used channels into ``F[num_envs, size]``.
 

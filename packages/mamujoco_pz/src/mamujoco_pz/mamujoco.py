@@ -169,11 +169,13 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self._obs_slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         rne = robot.rne_post_constraint or bool(layout.raw_fields & RNE_FIELDS)
         self._sim = BatchSimulator(model, 1, robot.frame_skip, rne)
+        self._build_features = layout.builder(self._sim.field, stable=True)
 
-        # Actions: agent i's vector fills ctrl[act_ids_i]; one permutation maps them all.
         act_ids = [np.array([j.act for j in p], dtype=np.intp) for p in parts]
         order = np.concatenate(act_ids)
-        self._ctrl_from_flat = np.argsort(order)
+        # Agent i's vector fills ctrl[act_ids_i]; None when the agents' order is the actuators'.
+        perm = np.argsort(order)
+        self._ctrl_from_flat = None if np.array_equal(perm, np.arange(len(perm))) else perm
         self._act_dims = [len(a) for a in act_ids]
         self._act_shapes = [(len(a),) for a in act_ids]
         low, high = model.actuator_ctrlrange.astype(np.float32).T
@@ -222,7 +224,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         sim.set_state(0, qpos, qvel)
         self._steps = 0
         self.agents = self.possible_agents[:]
-        self._features = self._layout.build(sim.field)
+        self._features = self._build_features()
         info = {
             k: float(v[0]) for k, v in self.robot.dynamics.reset_infos(sim, self.params).items()
         }
@@ -236,9 +238,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         sim, dyn, p = self._sim, self.robot.dynamics, self.params
         before = dyn.pre_step(sim, p)
         unstable = sim.step(ctrl)[0]
-        features = self._layout.build(sim.field)
+        features = self._build_features()
         # One reduction on the fast path; NaNs and overflow (or a MuJoCo reset) are "unstable".
-        if unstable or not math.isfinite(features.sum()):
+        if unstable or not math.isfinite(np.add.reduce(features, axis=None)):
             unstable = True
             features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
         self._features = features
@@ -316,14 +318,19 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             if not agents or len(actions) != len(agents):
                 raise KeyError
             parts = [actions[a] for a in agents]
-            if [getattr(a, "shape", None) for a in parts] != self._act_shapes:
+            # Real-valued arrays of the right shapes (anything else: the checked path).
+            if [a.shape if a.dtype.kind in "fiu" else None for a in parts] != self._act_shapes:
                 raise KeyError
-            flat = np.concatenate(parts)
-        except (KeyError, TypeError, ValueError):
+            flat = np.concatenate(parts, dtype=np.float64)
+        except (AttributeError, KeyError, TypeError, ValueError):
             return self._ctrl_checked(actions)
-        if flat.dtype.kind not in "fiu" or not math.isfinite(flat.sum()):
+        # NaN or inf anywhere makes the dot product non-finite (so may huge values: the checked
+        # path then decides).
+        if not math.isfinite(flat @ flat):
             return self._ctrl_checked(actions)
-        return flat[self._ctrl_from_flat][None].astype(np.float64, copy=False)
+        if self._ctrl_from_flat is not None:
+            flat = flat[self._ctrl_from_flat]
+        return flat[None]
 
     def _ctrl_checked(self, actions: Mapping[str, Any]) -> np.ndarray:
         """The slow path of :meth:`_ctrl`: full validation with messages naming the problem."""
@@ -354,7 +361,10 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             if not np.isfinite(a).all():
                 raise ValueError(f"action of {agent} contains NaN or inf: {a}")
             parts.append(a.astype(np.float64))
-        return np.concatenate(parts)[self._ctrl_from_flat][None]
+        flat = np.concatenate(parts)
+        if self._ctrl_from_flat is not None:
+            flat = flat[self._ctrl_from_flat]
+        return flat[None]
 
     # -- conversions (the names of mamujoco_v1, so code written for it keeps working) ---------
 
@@ -365,7 +375,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             raise ValueError(
                 f"global action must have shape ({self.model.nu},), got {action.shape}"
             )
-        flat = action[np.argsort(self._ctrl_from_flat)]
+        flat = action if self._ctrl_from_flat is None else action[np.argsort(self._ctrl_from_flat)]
         bounds = np.cumsum([0, *self._act_dims])
         return {a: flat[i:j] for a, i, j in zip(self.possible_agents, bounds[:-1], bounds[1:])}
 

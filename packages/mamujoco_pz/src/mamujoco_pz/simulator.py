@@ -40,8 +40,9 @@ class BatchSimulator:
         self.frame_skip = frame_skip
         self.rne_post_constraint = rne_post_constraint
         self.datas = [mujoco.MjData(model) for _ in range(num_envs)]
-        # Live views of each copy's warning counters.
-        self._warnings = [d.warning.number for d in self.datas]
+        # Per copy: its data and live views of its ctrl and warning counters (MjData's buffers
+        # never move, and fetching a view costs more than using it).
+        self._copies = [(d, d.ctrl, d.warning.number) for d in self.datas]
         self._views: dict[str, np.ndarray] = {}
         self.init_qpos = self.datas[0].qpos.ravel().copy()
         self.init_qvel = self.datas[0].qvel.ravel().copy()
@@ -72,9 +73,9 @@ class BatchSimulator:
         """
         m, fs, rne = self.model, self.frame_skip, self.rne_post_constraint
         unstable = np.zeros(self.num_envs, dtype=bool)
-        for i, (d, w) in enumerate(zip(self.datas, self._warnings)):
+        for i, (d, ctrl_view, w) in enumerate(self._copies):
             before = w[_BADQPOS] + w[_BADQVEL] + w[_BADQACC]
-            d.ctrl[:] = ctrl[i]
+            ctrl_view[:] = ctrl[i]
             mujoco.mj_step(m, d, nstep=fs)
             if rne:
                 mujoco.mj_rnePostConstraint(m, d)

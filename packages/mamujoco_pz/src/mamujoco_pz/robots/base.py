@@ -99,9 +99,17 @@ def row_sum(x: np.ndarray) -> np.ndarray:
     return np.add.reduce(x, axis=1)
 
 
+def _rowwise_dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", x, y)
+
+
+row_norm2 = getattr(np, "vecdot", _rowwise_dot)
+"""``row_norm2(x, x)``: the squared norm of each row (``np.vecdot`` on numpy >= 2, the fastest)."""
+
+
 def ctrl_cost(action: np.ndarray, weight: float) -> np.ndarray:
     """``weight * sum(action**2)`` per copy (on the action as given, before ctrlrange clamping)."""
-    return weight * row_sum(np.square(action))
+    return weight * row_norm2(action, action)
 
 
 @dataclass(frozen=True)

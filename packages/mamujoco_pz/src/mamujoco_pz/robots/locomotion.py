@@ -25,13 +25,14 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from mamujoco_pz.robots.base import Dynamics, Params, clip, row_sum
+from mamujoco_pz.robots.base import Dynamics, Params, clip, ctrl_cost, row_norm2
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import BatchSimulator
 
 PositionFn = Callable[["BatchSimulator", Params], np.ndarray]
-"""``[N, 1]`` (x) or ``[N, 2]`` (x, y) position whose change is the forward velocity."""
+"""``[N, 1]`` (x) or ``[N, 2]`` (x, y) position whose change is the forward velocity (it may be
+a view of the simulator's state: the task copies it where it must outlive the step)."""
 HealthFn = Callable[["BatchSimulator", Params], np.ndarray]
 InfoFn = Callable[["BatchSimulator", np.ndarray], dict[str, np.ndarray]]
 """``infos(sim, velocity[N, 1 or 2]) -> {name: [N]}``: the v5 infos beyond ``x_velocity``."""
@@ -42,12 +43,12 @@ InfoFn = Callable[["BatchSimulator", np.ndarray], dict[str, np.ndarray]]
 
 def root_x(sim: BatchSimulator, p: Params) -> np.ndarray:
     """``qpos[0]`` (planar robots)."""
-    return sim.field("qpos")[:, :1].copy()
+    return sim.field("qpos")[:, :1]
 
 
 def root_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
     """``qpos[0:2]`` (Swimmer)."""
-    return sim.field("qpos")[:, :2].copy()
+    return sim.field("qpos")[:, :2]
 
 
 def main_body_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
@@ -55,7 +56,7 @@ def main_body_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
     body = p["main_body"]
     if isinstance(body, str):
         body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, body)
-    return sim.body_field("xpos")[:, body, :2].copy()
+    return sim.body_field("xpos")[:, body, :2]
 
 
 def mass_center_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
@@ -134,13 +135,13 @@ class Locomotion(Dynamics):
         self.info_keys = ("x_velocity", *self.info_names)
 
     def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
-        return self.position(sim, p)
+        return self.position(sim, p).copy()
 
     def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
         velocity = (self.position(sim, p) - before) / sim.dt
         forward = velocity[:, 0] * p["forward_reward_weight"]
         ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
-        ctrl = p["ctrl_cost_weight"] * row_sum(np.square(ctrl_source))
+        ctrl = ctrl_cost(ctrl_source, p["ctrl_cost_weight"])
         parts = {"reward_forward": forward, "reward_ctrl": -ctrl}
         gains, costs = forward, ctrl
         if self.healthy is not None:
@@ -157,9 +158,10 @@ class Locomotion(Dynamics):
         forces = sim.field("cfrc_ext")
         if self.contact == "ant":
             low, high = p["contact_force_range"]
-            return p["contact_cost_weight"] * row_sum(np.square(clip(forces, low, high)))
+            clipped = clip(forces, low, high)
+            return p["contact_cost_weight"] * row_norm2(clipped, clipped)
         low, high = p["contact_cost_range"]
-        return clip(p["contact_cost_weight"] * row_sum(np.square(forces)), low, high)
+        return clip(p["contact_cost_weight"] * row_norm2(forces, forces), low, high)
 
     def terminated(self, sim: BatchSimulator, p: Params) -> np.ndarray | None:
         if self.healthy is None or not p.get("terminate_when_unhealthy", True):
