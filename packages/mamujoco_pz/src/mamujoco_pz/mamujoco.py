@@ -11,21 +11,10 @@ import numpy as np
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
-from mamujoco_pz.features import RNE_FIELDS, FeatureLayout
-from mamujoco_pz.graph import (
-    BODY_CATEGORIES,
-    JOINT_CATEGORIES,
-    Joint,
-    joints_at_distance,
-    observation_refs,
-    resolve,
-)
-from mamujoco_pz.robots import GENERATED, canonical_scenario, get_robot
-from mamujoco_pz.robots.base import Robot
 from mamujoco_pz.simulator import BatchSimulator
+from mamujoco_pz.task import RENDER_KWARGS, compile_task
 
 RENDER_MODES = ("human", "rgb_array", "depth_array")
-RENDER_KWARGS = ("width", "height", "camera_id", "camera_name", "default_camera_config")
 
 
 class MaMuJoCoEnv(ParallelEnv, EzPickle):
@@ -108,88 +97,49 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             max_cycles,
             **kwargs,
         )
-        self.scenario = canonical_scenario(scenario)
-        self.agent_conf = agent_conf
-        if agent_obsk is not None and (
-            isinstance(agent_obsk, bool) or not isinstance(agent_obsk, int) or agent_obsk < 0
-        ):
-            raise ValueError(f"agent_obsk must be None or an int >= 0, got {agent_obsk!r}")
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}"
             )
-        robot = get_robot(self.scenario, agent_conf)
-        self.robot = robot
         render_kwargs = {k: kwargs.pop(k) for k in RENDER_KWARGS if k in kwargs}
-        self.params = _task_params(robot, kwargs)
-        self.agent_obsk = agent_obsk
-        self.render_mode = render_mode
-
-        joints = resolve(robot.joints)
-        parts, edges, globals_ = _partition(robot, joints, agent_conf, agent_factorization)
-        model = robot.model(self.params)
-        self.model = model
-
-        self.possible_agents = [f"agent_{i}" for i in range(len(parts))]
-        self.agents: list[str] = []
-        self.max_cycles = robot.max_episode_steps if max_cycles is None else max_cycles
-        if (
-            isinstance(self.max_cycles, bool)
-            or not isinstance(self.max_cycles, int)
-            or self.max_cycles < 1
-        ):
-            raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
-
-        # Observations: feature references per agent, compiled to index arrays.
-        state_refs = robot.state_refs(model, self.params)
-        if agent_obsk is None:
-            obs_refs = [state_refs for _ in parts]
-            self.local_categories = None
-        else:
-            cats = _local_categories(robot, local_categories, agent_obsk)
-            self.local_categories = cats
-            gcats = tuple(global_categories) if global_categories is not None else ("qpos", "qvel")
-            if isinstance(global_categories, str):
-                raise ValueError('global_categories must be a list of names, e.g. ("qpos", "qvel")')
-            _check_categories(robot, [*cats, gcats])
-            obs_refs = [
-                observation_refs(
-                    joints_at_distance(p, edges, agent_obsk, joints), cats, globals_, gcats
-                )
-                for p in parts
-            ]
-        layout = FeatureLayout(
-            model, [state_refs, *obs_refs], robot.derived_channels(model, self.params)
+        task = compile_task(
+            scenario,
+            agent_conf,
+            agent_obsk,
+            agent_factorization,
+            local_categories,
+            global_categories,
+            max_cycles,
+            **kwargs,
         )
-        self._layout = layout
-        self._state_index = layout.index(state_refs)
-        obs_index = [layout.index(r) for r in obs_refs]
-        self._obs_index = np.concatenate(obs_index)
-        bounds = np.cumsum([0] + [len(i) for i in obs_index])
-        self._obs_slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
-        rne = robot.rne_post_constraint or bool(layout.raw_fields & RNE_FIELDS)
-        self._sim = BatchSimulator(model, 1, robot.frame_skip, rne)
-        self._build_features = layout.builder(self._sim.field, stable=True)
-
-        act_ids = [np.array([j.act for j in p], dtype=np.intp) for p in parts]
-        order = np.concatenate(act_ids)
-        # Agent i's vector fills ctrl[act_ids_i]; None when the agents' order is the actuators'.
-        perm = np.argsort(order)
-        self._ctrl_from_flat = None if np.array_equal(perm, np.arange(len(perm))) else perm
-        self._act_dims = [len(a) for a in act_ids]
-        self._act_shapes = [(len(a),) for a in act_ids]
-        low, high = model.actuator_ctrlrange.astype(np.float32).T
-        self.action_spaces = {
-            agent: gymnasium.spaces.Box(low[ids], high[ids], dtype=np.float32)
-            for agent, ids in zip(self.possible_agents, act_ids)
-        }
-        self.observation_spaces = {
-            agent: gymnasium.spaces.Box(-np.inf, np.inf, (len(idx),), np.float64)
-            for agent, idx in zip(self.possible_agents, obs_index)
-        }
-        self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (len(state_refs),), np.float64)
-        self.partition = [tuple(j.label for j in p) for p in parts]
+        self.task = task
+        self.scenario = task.scenario
+        self.agent_conf = agent_conf
+        self.agent_obsk = agent_obsk
+        self.robot = task.robot
+        self.params = task.params
+        self.model = task.model
+        self.render_mode = render_mode
+        self.possible_agents = list(task.possible_agents)
+        self.agents: list[str] = []
+        self.max_cycles = task.max_cycles
+        self.local_categories = task.local_categories
+        self.partition = task.partition
         """The joint names each agent drives, in the order of its action vector."""
+        self.observation_spaces = task.observation_spaces
+        self.action_spaces = task.action_spaces
+        self.state_space = task.state_space
+
+        layout = task.layout
+        self._layout = layout
+        self._state_index = task.state_index
+        self._obs_index = task.obs_index
+        self._obs_slices = task.obs_slices
+        self._ctrl_from_flat = task.ctrl_from_flat
+        self._act_dims = task.act_dims
+        self._act_shapes = [(d,) for d in task.act_dims]
+        self._sim = BatchSimulator(self.model, 1, self.robot.frame_skip, task.rne_post_constraint)
+        self._build_features = layout.builder(self._sim.field, stable=True)
 
         self.metadata = {
             "name": f"mamujoco_pz_{self.scenario}_{agent_conf}",
@@ -202,7 +152,6 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self._rng, self._seed = seeding.np_random(None)
         self._features = np.zeros((1, layout.size))
         self._steps = 0
-        self._info_keys = robot.dynamics.reward_keys + robot.dynamics.info_keys
 
     # -- PettingZoo API ------------------------------------------------------------------------
 
@@ -391,106 +340,6 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         return (
             f"MaMuJoCoEnv({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk!r})"
         )
-
-
-def _task_params(robot: Robot, kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    allowed = set(robot.params) | {"xml_file"}
-    unknown = sorted(set(kwargs) - allowed)
-    if unknown:
-        raise ValueError(
-            f"unknown argument(s) {unknown} for {robot.name}; allowed: {sorted(allowed)} "
-            f"and rendering options {list(RENDER_KWARGS)}"
-        )
-    return {**robot.params, **kwargs}
-
-
-def _local_categories(
-    robot: Robot, given: Sequence[Sequence[str]] | None, k: int
-) -> list[tuple[str, ...]]:
-    """Categories per depth 0..k: the given ones, else the robot's with the last repeated."""
-    source = robot.local_categories if given is None else [tuple(c) for c in given]
-    if isinstance(given, str) or (given is not None and any(isinstance(c, str) for c in given)):
-        raise ValueError(
-            'local_categories must be a list of lists of category names, e.g. [["qpos", "qvel"], ["qpos"]]'
-        )
-    if len(source) == 0:
-        raise ValueError("local_categories must not be empty")
-    return [tuple(source[min(d, len(source) - 1)]) for d in range(k + 1)]
-
-
-def _check_categories(robot: Robot, groups: Sequence[Sequence[str]]) -> None:
-    known = set(JOINT_CATEGORIES) | set(BODY_CATEGORIES)
-    for j in (*robot.joints, *robot.global_joints):
-        known.update(j.extra)
-    for group in groups:
-        for category in group:
-            if category not in known:
-                raise ValueError(
-                    f"unknown observation category {category!r} for {robot.name}; "
-                    f"allowed: {sorted(known)}"
-                )
-
-
-def _labels(items: Sequence[Any]) -> list[str]:
-    return [getattr(x, "label", x) for x in items]
-
-
-def _partition(
-    robot: Robot,
-    joints: Mapping[str, Joint],
-    agent_conf: str | None,
-    factorization: Mapping[str, Any] | None,
-) -> tuple[list[list[Joint]], list[frozenset[str]], list[Joint]]:
-    """Resolve the agents' joints, the graph edges and the global joints."""
-    edges = list(robot.edges)
-    globals_ = list(robot.global_joints)
-    if factorization is not None:
-        if not isinstance(factorization, Mapping) or "partition" not in factorization:
-            raise ValueError(
-                'agent_factorization must be a dict with a "partition" key: a list of agents, '
-                "each a list of joint names"
-            )
-        groups = [_labels(g) for g in factorization["partition"]]
-        if "edges" in factorization:
-            edges = [frozenset(_labels(getattr(e, "nodes", e))) for e in factorization["edges"]]
-        if "globals" in factorization:
-            by_label = {j.label: j for j in robot.global_joints}
-            wanted = _labels(factorization["globals"])
-            bad = [g for g in wanted if g not in by_label]
-            if bad:
-                raise ValueError(
-                    f"unknown global joint(s) {bad}; {robot.name} has {sorted(by_label)}"
-                )
-            globals_ = [by_label[g] for g in wanted]
-        where = "agent_factorization"
-    elif agent_conf is None:
-        groups = [[j.label for j in robot.joints]]
-        where = "agent_conf=None"
-    else:
-        if agent_conf not in robot.partitions:
-            hint = " (any NxM with N, M >= 1)" if robot.name in GENERATED else ""
-            raise ValueError(
-                f"unknown agent_conf {agent_conf!r} for {robot.name}; valid: "
-                f"{sorted(robot.partitions)}{hint}"
-            )
-        groups = [list(g) for g in robot.partitions[agent_conf]]
-        where = f"agent_conf={agent_conf!r}"
-    flat = [label for g in groups for label in g]
-    unknown = sorted({label for label in flat if label not in joints})
-    if unknown:
-        raise ValueError(f"{where}: unknown joint(s) {unknown}; {robot.name} has {sorted(joints)}")
-    repeated = sorted({label for label in flat if flat.count(label) > 1})
-    missing = sorted(set(joints) - set(flat))
-    if repeated or missing or any(len(g) == 0 for g in groups):
-        raise ValueError(
-            f"{where}: every actuated joint must belong to exactly one agent and no agent may be "
-            f"empty; repeated: {repeated}, missing: {missing}"
-        )
-    for e in edges:
-        bad = sorted(set(e) - set(joints) - {j.label for j in robot.global_joints})
-        if bad:
-            raise ValueError(f"{where}: edge with unknown joint(s) {bad}")
-    return [[joints[label] for label in g] for g in groups], edges, globals_
 
 
 def parallel_env(
