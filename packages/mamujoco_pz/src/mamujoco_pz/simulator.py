@@ -90,3 +90,119 @@ class BatchSimulator:
         d.qpos[:] = qpos
         d.qvel[:] = qvel
         mujoco.mj_forward(m, d)
+
+    def set_states(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """:meth:`set_state` for copies ``ids``, with ``qpos[k]``, ``qvel[k]`` for copy ``ids[k]``."""
+        for k, i in enumerate(ids):
+            self.set_state(int(i), qpos[k], qvel[k])
+
+
+class ThreadedSimulator(BatchSimulator):
+    """N copies stepped on C threads by :class:`mujoco.batch.Batch`, bit-identical to the loop.
+
+    ``mujoco.batch`` keeps each copy's full integration state (warm start included) and steps the
+    copies on ``num_threads`` threads without the GIL; results do not depend on the thread count.
+    Derived fields (``xpos``, ``cinert``, ...) are copied out after every call, exactly as
+    ``mj_step`` leaves them. ``cfrc_ext``, which Gymnasium computes with ``mj_rnePostConstraint``
+    after the step, is the one field the batch cannot produce for every integrator, so robots
+    that read it run a persistent batch (one MjData per copy) and call
+    ``mj_rnePostConstraint`` per copy on the calling thread.
+
+    Args:
+        model: The compiled model.
+        num_envs: Number of copies.
+        frame_skip: MuJoCo steps per env step.
+        rne_post_constraint: Compute ``cfrc_ext`` after each step (see above).
+        num_threads: Threads stepping the batch (the calling thread included).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        num_envs: int,
+        frame_skip: int,
+        rne_post_constraint: bool,
+        num_threads: int = 1,
+    ) -> None:
+        from mujoco import batch as mj_batch
+
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        if num_threads < 1:
+            raise ValueError(f"num_threads must be >= 1, got {num_threads}")
+        self.model = model
+        self.num_envs = num_envs
+        self.num_threads = num_threads
+        self.frame_skip = frame_skip
+        self.rne_post_constraint = rne_post_constraint
+        self.dt = model.opt.timestep * frame_skip
+        self._batch = mj_batch.Batch(
+            model, nsim=num_envs, nthread=num_threads, persistent=rne_post_constraint
+        )
+        self._batch.reset()
+        self._bound: dict[str, np.ndarray] = {}
+        self._ctrl = self._batch.bind("ctrl")
+        self._qpos = self._batch.bind("qpos")
+        self._qvel = self._batch.bind("qvel")
+        self.init_qpos = self._qpos[0].copy()
+        self.init_qvel = self._qvel[0].copy()
+        self._cfrc_ext = np.zeros((num_envs, model.nbody, 6))
+        self._scratch = mujoco.MjData(model) if rne_post_constraint else None
+        # Instability counters: the batch's per-copy warning numbers.
+        self._unstable_warnings = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1]
+
+    @property
+    def datas(self) -> list[mujoco.MjData]:
+        raise AttributeError("a threaded simulator has no per-copy MjData; use get_data(i)")
+
+    def get_data(self, i: int) -> mujoco.MjData:
+        """A fresh MjData holding copy ``i`` (for rendering or inspection)."""
+        return self._batch.get_data(i)
+
+    def _bind(self, name: str) -> np.ndarray:
+        array = self._bound.get(name)
+        if array is None:
+            array = self._bound[name] = self._batch.bind(name)
+        return array
+
+    def field(self, name: str) -> np.ndarray:
+        if name == "cfrc_ext":
+            return self._cfrc_ext.reshape(self.num_envs, -1)
+        return self._bind(name).reshape(self.num_envs, -1)
+
+    def body_field(self, name: str) -> np.ndarray:
+        if name == "cfrc_ext":
+            return self._cfrc_ext
+        return self._bind(name)
+
+    def step(self, ctrl: np.ndarray) -> np.ndarray:
+        from mujoco.batch import SimulationError
+
+        before = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
+        self._ctrl[:] = ctrl
+        failed = np.zeros(self.num_envs, dtype=bool)
+        try:
+            self._batch.step(nstep=self.frame_skip)
+        except SimulationError as err:  # those copies kept their state: treat as unstable
+            failed[err.ids] = True
+        if self.rne_post_constraint:
+            m, scratch = self.model, self._scratch
+            for i in range(self.num_envs):
+                self._batch.get_data(i, scratch)
+                mujoco.mj_rnePostConstraint(m, scratch)
+                self._cfrc_ext[i] = scratch.cfrc_ext
+        after = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
+        return failed | (after != before)
+
+    def set_state(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        self.set_states(np.array([i]), qpos[None], qvel[None])
+
+    def set_states(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Reset copies ``ids`` (``mj_resetData``), set their state and run ``mj_forward``."""
+        ids = np.asarray(ids, dtype=np.intp)
+        self._batch.reset(ids, stage=int(mujoco.mjtStage.mjSTAGE_NONE))
+        self._qpos[ids] = qpos
+        self._qvel[ids] = qvel
+        self._batch.forward(ids)
+        # mj_resetData zeroes cfrc_ext and mj_forward does not compute it.
+        self._cfrc_ext[ids] = 0.0

@@ -1,0 +1,286 @@
+"""The vector env: N copies of one Multi-Agent MuJoCo task, stepped on C threads, as arrays.
+
+This is the ``num_envs > 1`` view of the simulator core (the PettingZoo ``ParallelEnv`` is the
+``num_envs == 1`` view): the same compiled task, the same feature gathers, the same batched
+reward and termination rules, with the physics stepped by :class:`mujoco.batch.Batch`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+
+from mamujoco_pz.simulator import ThreadedSimulator
+from mamujoco_pz.task import compile_task
+
+
+class MaMuJoCoVectorEnv:
+    """``num_envs`` copies of a Multi-Agent MuJoCo task, stepped together.
+
+    ## Arrays in and out
+    | what | shape |
+    |------|-------|
+    | observations | ``{agent: [num_envs, obs_dim_agent]}`` (padded: :meth:`pad_observations`) |
+    | actions | ``{agent: [num_envs, act_dim_agent]}``, or one ``[num_envs, n_agents, max_act_dim]`` array (entries past an agent's ``act_dim`` are ignored) |
+    | state | ``state()``: ``[num_envs, state_dim]`` (the Gymnasium v5 observation) |
+    | rewards, terminated, truncated | ``[num_envs]`` (the team reward; flags shared by all agents) |
+    | infos | ``{name: [num_envs]}``: reward parts, other v5 infos, ``unstable`` |
+
+    ## Auto-reset (Gymnasium's ``SAME_STEP`` convention)
+    When a copy's episode ends in ``step``, that copy is reset within the same call: the
+    returned observations (and ``state()``) of that copy are the first of its next episode, while
+    its reward, flags and infos are those of the step that ended the episode. The last
+    observations of the ended episode are in ``infos["final_observation"]`` (``{agent:
+    [num_envs, obs_dim]}``) and ``infos["final_state"]`` (``[num_envs, state_dim]``), valid where
+    ``infos["_final"]`` is True; ``infos["episode_return"]`` and ``infos["episode_length"]``
+    hold the ended episodes' team return and length there. These keys are present only in a step
+    where some copy ended.
+
+    ## Seeding
+    ``reset(seed=s)`` seeds copy ``i`` with ``s + i``: copy ``i`` then follows exactly the
+    episodes of a :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv` reset with ``seed=s + i`` and
+    reset without a seed after each episode. Results do not depend on ``num_threads``.
+
+    ## Unstable copies
+    A copy whose simulation goes unstable (MuJoCo resets it with a warning, or its state is not
+    finite) is truncated with ``infos["unstable"]`` True for it and auto-reset; the other copies
+    are unaffected.
+
+    Args:
+        scenario, agent_conf, agent_obsk, agent_factorization, local_categories,
+        global_categories, max_cycles, **kwargs: As :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv`.
+        num_envs: Number of copies (>= 1).
+        num_threads: Threads stepping the physics (>= 1; the calling thread included).
+    """
+
+    metadata = {"autoreset_mode": "SameStep"}
+
+    def __init__(
+        self,
+        scenario: str,
+        agent_conf: str | None,
+        agent_obsk: int | None = 1,
+        agent_factorization: Mapping[str, Any] | None = None,
+        local_categories: Sequence[Sequence[str]] | None = None,
+        global_categories: Sequence[str] | None = None,
+        max_cycles: int | None = None,
+        *,
+        num_envs: int = 8,
+        num_threads: int = 1,
+        **kwargs: Any,
+    ) -> None:
+        for name, value in (("num_envs", num_envs), ("num_threads", num_threads)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+        task = compile_task(
+            scenario,
+            agent_conf,
+            agent_obsk,
+            agent_factorization,
+            local_categories,
+            global_categories,
+            max_cycles,
+            **kwargs,
+        )
+        self.task = task
+        self.num_envs = num_envs
+        self.num_threads = num_threads
+        self.possible_agents = list(task.possible_agents)
+        self.agents = self.possible_agents
+        self.observation_spaces = task.observation_spaces
+        self.action_spaces = task.action_spaces
+        self.state_space = task.state_space
+        self.max_cycles = task.max_cycles
+        self.partition = task.partition
+        self.obs_dims = [task.observation_spaces[a].shape[0] for a in self.possible_agents]
+        self.act_dims = list(task.act_dims)
+        n, d_obs, d_act = len(self.possible_agents), max(self.obs_dims), max(self.act_dims)
+        self.obs_mask = np.arange(d_obs)[None, :] < np.array(self.obs_dims)[:, None]
+        """``[n_agents, max_obs_dim]``: which entries of a padded observation are real."""
+        self.act_mask = np.arange(d_act)[None, :] < np.array(self.act_dims)[:, None]
+        """``[n_agents, max_act_dim]``: which entries of a padded action are used."""
+        self._padded_obs_index = np.flatnonzero(self.obs_mask.reshape(-1))
+        self._padded_act_index = np.flatnonzero(self.act_mask.reshape(-1))
+        self._obs_shape = (n, d_obs)
+
+        self._sim = ThreadedSimulator(
+            task.model,
+            num_envs,
+            task.robot.frame_skip,
+            task.rne_post_constraint,
+            num_threads=num_threads,
+        )
+        self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        self._features = task.layout.build(self._sim.field)
+        self._steps = np.zeros(num_envs, dtype=np.int64)
+        self._returns = np.zeros(num_envs)
+        self._needs_reset = True
+
+    # -- spaces ---------------------------------------------------------------------------------
+
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The observation space of one copy of ``agent``."""
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The action space of one copy of ``agent``."""
+        return self.action_spaces[agent]
+
+    # -- API ------------------------------------------------------------------------------------
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Reset every copy; ``seed=s`` seeds copy ``i`` with ``s + i``."""
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+                raise ValueError(f"seed must be an int or None, got {seed!r}")
+            self._rngs = [seeding.np_random(int(seed) + i)[0] for i in range(self.num_envs)]
+        ids = np.arange(self.num_envs)
+        self._reset_copies(ids)
+        self._features = self.task.layout.build(self._sim.field)
+        self._needs_reset = False
+        infos = {
+            k: np.asarray(v, dtype=np.float64)
+            for k, v in self.task.robot.dynamics.reset_infos(self._sim, self.task.params).items()
+        }
+        infos["unstable"] = np.zeros(self.num_envs, dtype=bool)
+        return self._observations(self._features), infos
+
+    def step(
+        self, actions: Mapping[str, Any] | np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every copy; see the class docstring for shapes and the auto-reset convention."""
+        if self._needs_reset:
+            raise ValueError("step() called before reset(); call reset() first")
+        ctrl = self._ctrl(actions)
+        task, sim = self.task, self._sim
+        dyn, p = task.robot.dynamics, task.params
+        before = dyn.pre_step(sim, p)
+        unstable = sim.step(ctrl)
+        features = task.layout.build(sim.field)
+        if not math.isfinite(np.add.reduce(features, axis=None)):
+            bad = ~np.isfinite(features).all(axis=1)
+            unstable = unstable | bad
+            features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
+        reward, parts, extra = dyn.reward(sim, before, ctrl, p)
+        reward = np.where(np.isfinite(reward), reward, 0.0)
+        term = dyn.terminated(sim, p)
+        terminated = np.zeros(self.num_envs, dtype=bool) if term is None else term.copy()
+        self._steps += 1
+        self._returns += reward
+        truncated = unstable | (self._steps >= self.max_cycles)
+        infos: dict[str, Any] = {k: np.array(v, dtype=np.float64) for k, v in parts.items()}
+        infos.update({k: np.array(v, dtype=np.float64) for k, v in extra.items()})
+        infos["unstable"] = unstable
+        done = terminated | truncated
+        if done.any():
+            ids = np.flatnonzero(done)
+            infos["_final"] = done
+            infos["final_observation"] = self._observations(features)
+            infos["final_state"] = features[:, task.state_index]
+            infos["episode_return"] = np.where(done, self._returns, 0.0)
+            infos["episode_length"] = np.where(done, self._steps, 0)
+            self._reset_copies(ids)
+            features = task.layout.build(sim.field)
+        self._features = features
+        return self._observations(features), reward, terminated, truncated, infos
+
+    def state(self) -> np.ndarray:
+        """``[num_envs, state_dim]``: the Gymnasium v5 observation of every copy."""
+        return self._features[:, self.task.state_index]
+
+    def pad_observations(self, observations: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Stack observations as ``[num_envs, n_agents, max_obs_dim]``, zero past ``obs_mask``."""
+        out = np.zeros((self.num_envs, *self._obs_shape))
+        flat = np.concatenate([observations[a] for a in self.possible_agents], axis=1)
+        out.reshape(self.num_envs, -1)[:, self._padded_obs_index] = flat
+        return out
+
+    def close(self) -> None:
+        """Release the simulator (its threads stop when it is garbage-collected)."""
+        self._sim = None  # type: ignore[assignment]
+
+    # -- internals ------------------------------------------------------------------------------
+
+    def _observations(self, features: np.ndarray) -> dict[str, np.ndarray]:
+        flat = features[:, self.task.obs_index]
+        return {a: flat[:, s] for a, s in zip(self.possible_agents, self.task.obs_slices)}
+
+    def _reset_copies(self, ids: np.ndarray) -> None:
+        task, sim = self.task, self._sim
+        states = [
+            task.robot.dynamics.reset_state(
+                self._rngs[i], sim.init_qpos.copy(), sim.init_qvel.copy(), task.params
+            )
+            for i in ids
+        ]
+        sim.set_states(ids, np.stack([q for q, _ in states]), np.stack([v for _, v in states]))
+        self._steps[ids] = 0
+        self._returns[ids] = 0.0
+
+    def _ctrl(self, actions: Mapping[str, Any] | np.ndarray) -> np.ndarray:
+        """Validate a batch of actions and assemble ``ctrl[num_envs, nu]``."""
+        n, agents = self.num_envs, self.possible_agents
+        if isinstance(actions, Mapping):
+            missing = [a for a in agents if a not in actions]
+            unknown = [a for a in actions if a not in agents]
+            if missing or unknown:
+                raise ValueError(
+                    f"actions must have one entry per agent {agents}; "
+                    f"missing: {missing}, unknown: {unknown}"
+                )
+            parts = []
+            for agent, dim in zip(agents, self.act_dims):
+                a = np.asarray(actions[agent])
+                if a.dtype.kind not in "fiu":
+                    raise ValueError(f"actions of {agent} must be real numbers, got dtype {a.dtype}")
+                if a.shape != (n, dim):
+                    raise ValueError(
+                        f"actions of {agent} must have shape (num_envs, act_dim) = ({n}, {dim}), "
+                        f"got {a.shape}"
+                    )
+                parts.append(a)
+            flat = np.concatenate(parts, axis=1).astype(np.float64, copy=False)
+        else:
+            a = np.asarray(actions)
+            shape = (n, len(agents), max(self.act_dims))
+            if a.dtype.kind not in "fiu" or a.shape != shape:
+                raise ValueError(
+                    "actions must be a dict {agent: [num_envs, act_dim]} or an array of shape "
+                    f"(num_envs, n_agents, max_act_dim) = {shape}, got {a.dtype} {a.shape}"
+                )
+            flat = a.reshape(n, -1)[:, self._padded_act_index].astype(np.float64, copy=False)
+        if not np.isfinite(flat).all():
+            rows = np.flatnonzero(~np.isfinite(flat).all(axis=1))
+            raise ValueError(f"actions contain NaN or inf (copies {rows.tolist()[:10]})")
+        if self.task.ctrl_from_flat is not None:
+            flat = flat[:, self.task.ctrl_from_flat]
+        return flat
+
+    def __repr__(self) -> str:
+        t = self.task
+        return (
+            f"MaMuJoCoVectorEnv({t.scenario!r}, {t.agent_conf!r}, agent_obsk={t.agent_obsk!r}, "
+            f"num_envs={self.num_envs}, num_threads={self.num_threads})"
+        )
+
+
+def vector_env(
+    scenario: str,
+    agent_conf: str | None,
+    agent_obsk: int | None = 1,
+    *,
+    num_envs: int = 8,
+    num_threads: int = 1,
+    **kwargs: Any,
+) -> MaMuJoCoVectorEnv:
+    """Build a :class:`MaMuJoCoVectorEnv` (the ``parallel_env`` arguments plus batch sizes)."""
+    return MaMuJoCoVectorEnv(
+        scenario, agent_conf, agent_obsk, num_envs=num_envs, num_threads=num_threads, **kwargs
+    )
