@@ -124,7 +124,12 @@ class ThreadedSimulator(BatchSimulator):
         rne_post_constraint: bool,
         num_threads: int = 1,
     ) -> None:
-        from mujoco import batch as mj_batch
+        try:
+            from mujoco import batch as mj_batch
+        except ImportError as exc:  # pragma: no cover - depends on the installed mujoco
+            raise ImportError(
+                f"the vector env needs mujoco >= 4.0 (mujoco.batch); installed: {mujoco.__version__}"
+            ) from exc
 
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
