@@ -12,9 +12,13 @@ nox.options.default_venv_backend = "venv"
 nox.options.reuse_existing_virtualenvs = True
 
 PACKAGES = ["-e", "packages/mamujoco_pz[test]", "-e", "packages/acppo"]
+# The CPU build of PyTorch, pinned and installed first: an unpinned torch (as the acppo
+# package's `torch>=2.2` floor would otherwise pull) downloads a multi-GB CUDA build.
+TORCH = "torch==2.13.0"
 
 
 def install(session: nox.Session) -> None:
+    session.install(TORCH)
     session.install(*PACKAGES)
 
 
