@@ -261,7 +261,9 @@ class MaMuJoCoVectorEnv:
             raise ValueError(f"actions contain NaN or inf (copies {rows.tolist()[:10]})")
         if self.task.ctrl_from_flat is not None:
             flat = flat[:, self.task.ctrl_from_flat]
-        return flat
+        # C order, as the ParallelEnv's: reductions over a row (the control cost) then round
+        # the same way in both views.
+        return np.ascontiguousarray(flat)
 
     def __repr__(self) -> str:
         t = self.task
