@@ -1,12 +1,19 @@
 """Environment throughput: steps/s of raw MuJoCo, Gymnasium v5, mamujoco_v1 and mamujoco_pz.
 
-Every column steps the same robot in one process. The columns are interleaved (a few short
-rounds, each running every column once, in a rotating order) and the median round is reported,
-so that slow drifts of the machine hit every column alike. Actions are pre-generated (zeros or
-uniform in the ctrlrange) and pre-split into per-agent dicts, so neither the RNG nor the action
-conversion is timed; episodes auto-reset when they end.
+Single-env tables: every column steps the same robot in one process. The columns are interleaved
+(a few short rounds, each running every column once, in a rotating order) and the median round is
+reported, so that slow drifts of the machine hit every column alike. Actions are pre-generated
+(zeros or uniform in the ctrlrange) and pre-split into per-agent dicts, so neither the RNG nor the
+action conversion is timed; episodes auto-reset when they end.
+
+Vector section: env steps/s (copies x step calls per second) of ``MaMuJoCoVectorEnv`` for
+N copies on T threads, next to raw single-thread physics, one mamujoco_v1 env and mamujoco_v1
+through SuperSuit's ``concat_vec_envs_v1``, measured in the same interleaved way with a time
+budget per cell, printed as a table and plotted (``docs/img/env_throughput.png``).
 
     PYTHONPATH=packages/mamujoco_pz/src python benchmarks/env_throughput.py --tasks HalfCheetah
+
+See benchmarks/README.md for the options and what each column means.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import metadata
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -158,17 +166,24 @@ def mamujoco_v1_column(task: Task) -> Column:
     return _parallel_column(env, env.single_agent_env.unwrapped.model)
 
 
-def ours_column(task: Task) -> Column:
-    from mamujoco_pz import parallel_env
+def _ours(make: Callable[..., Any], task: Task, **kwargs: Any) -> Any:
+    """``make(scenario, conf, **kwargs)``, with a one-joint-per-agent factorization if needed."""
     from mamujoco_pz.robots import get_robot
 
     try:
-        env = parallel_env(task.name, task.conf)
+        return make(task.name, task.conf, **kwargs)
     except ValueError:
         if not task.one_agent_per_joint:
             raise
         joints = get_robot(task.name, task.conf).joints
-        env = parallel_env(task.name, task.conf, {"partition": [[j.label] for j in joints]})
+        factorization = {"partition": [[j.label] for j in joints]}
+        return make(task.name, task.conf, agent_factorization=factorization, **kwargs)
+
+
+def ours_column(task: Task) -> Column:
+    from mamujoco_pz import parallel_env
+
+    env = _ours(parallel_env, task)
     return _parallel_column(env, env.model)
 
 
@@ -218,6 +233,303 @@ def _ratio(a: float | None, b: float | None) -> float | None:
     return None if a is None or b is None or b <= 0 else a / b
 
 
+# -- the vector section ---------------------------------------------------------------------------
+
+VECTOR_COPIES = (1, 8, 64, 256)
+VECTOR_THREADS = (1, 2)
+SUPERSUIT_COPIES = (8, 64)
+TARGET_AT = (64, 2)  # (copies, threads) where the targets below are read
+TARGETS = {  # task: (min x raw single-thread, min x mamujoco_v1), reported, never enforced
+    "HalfCheetah": (1.7, 6.0),
+    "Ant": (1.3, None),
+    "Humanoid": (1.3, None),
+}
+_POOL_BYTES = 4 << 20  # pre-generated actions per cell, cycled through
+
+
+@dataclass
+class Cell:
+    """One vector-section measurement: ``run(k)`` makes ``k`` step calls of ``copies`` envs each,
+    cycling through pre-generated random actions (auto-resetting at episode ends)."""
+
+    env: str  # "raw", "mamujoco_v1", "supersuit" or "ours"
+    copies: int
+    threads: int
+    run: Callable[[int], None]
+
+
+def _pool_size(bytes_per_call: int) -> int:
+    return int(np.clip(_POOL_BYTES // bytes_per_call, 16, 1000))
+
+
+def _cycled(
+    loop: Callable[[Sequence[Any]], None], prepared: Sequence[Any]
+) -> Callable[[int], None]:
+    """``run(k)``: ``loop`` over the next ``k`` prepared actions, wrapping around the pool."""
+    pos = 0
+
+    def run(k: int) -> None:
+        nonlocal pos
+        while k > 0:
+            take = min(k, len(prepared) - pos)
+            loop(prepared[pos : pos + take])
+            pos = (pos + take) % len(prepared)
+            k -= take
+
+    return run
+
+
+def _cycled_batches(step: Callable[[Any], Any], pool: np.ndarray) -> Callable[[int], None]:
+    """``run(k)``: ``step`` once per batch of actions, the next ``k`` of the pool."""
+    pos = 0
+
+    def run(k: int) -> None:
+        nonlocal pos
+        for _ in range(k):
+            step(pool[pos])
+            pos = (pos + 1) % len(pool)
+
+    return run
+
+
+def single_cell(task: Task, name: str) -> Cell:
+    """A single-env column (``raw`` or ``mamujoco_v1``) as a cell of one copy."""
+    col = MAKERS[name](task)
+    actions = _actions(col.nu, col.ctrlrange, "random", _pool_size(8 * col.nu), seed=1)
+    return Cell(name, 1, 1, _cycled(col.loop, col.prepare(actions)))
+
+
+def supersuit_cell(task: Task, copies: int) -> Cell:
+    """mamujoco_v1 through SuperSuit: padded as needed, a Markov vector env, ``copies`` concatenated
+    in this process. A call steps ``copies`` envs (it takes one action row per agent per copy)."""
+    import supersuit as ss
+
+    env = _reference_env(task)
+    env.render_mode = None  # SuperSuit's MarkovVectorEnv reads it; mamujoco_v1 lacks it
+    agents = env.possible_agents
+    if len({env.observation_space(a).shape for a in agents}) > 1:
+        env = ss.pad_observations_v0(env)
+    if len({env.action_space(a).shape for a in agents}) > 1:
+        env = ss.pad_action_space_v0(env)
+    vec = ss.concat_vec_envs_v1(
+        ss.pettingzoo_env_to_vec_env_v1(env), copies, num_cpus=0, base_class="gymnasium"
+    )
+    vec.reset(seed=0)
+    space = vec.action_space
+    shape = (vec.num_envs, *space.shape)
+    size = _pool_size(8 * int(np.prod(shape)))
+    rng = np.random.default_rng(1)
+    pool = rng.uniform(space.low, space.high, (size, *shape)).astype(space.dtype)
+    return Cell("supersuit", copies, 1, _cycled_batches(vec.step, pool))
+
+
+def ours_vector_cell(task: Task, copies: int, threads: int) -> Cell:
+    """``MaMuJoCoVectorEnv`` stepped with padded ``[copies, n_agents, max_act_dim]`` actions."""
+    from mamujoco_pz.vector import MaMuJoCoVectorEnv
+
+    env = _ours(MaMuJoCoVectorEnv, task, num_envs=copies, num_threads=threads)
+    env.reset(seed=0)
+    low, high = np.zeros(env.act_mask.shape), np.zeros(env.act_mask.shape)
+    for i, agent in enumerate(env.possible_agents):
+        space = env.action_space(agent)
+        low[i, : space.shape[0]], high[i, : space.shape[0]] = space.low, space.high
+    size = _pool_size(8 * copies * low.size)
+    pool = np.random.default_rng(1).uniform(low, high, (size, copies, *low.shape))
+    return Cell("ours", copies, threads, _cycled_batches(env.step, pool))
+
+
+def vector_cells(
+    task: Task, copies: Sequence[int], threads: Sequence[int], ss_copies: Sequence[int]
+) -> tuple[dict[str, Cell], list[str]]:
+    """Every cell of one task, keyed by label, and the ones that could not be built."""
+    makers: dict[str, Callable[[], Cell]] = {
+        "raw": lambda: single_cell(task, "raw"),
+        "mamujoco_v1": lambda: single_cell(task, "mamujoco_v1"),
+    }
+    for n in ss_copies:
+        makers[f"supersuit N={n}"] = lambda n=n: supersuit_cell(task, n)
+    for n in copies:
+        for t in threads:
+            makers[f"ours N={n} T={t}"] = lambda n=n, t=t: ours_vector_cell(task, n, t)
+    cells, skipped = {}, []
+    for label, make in makers.items():
+        try:
+            cells[label] = make()
+        except Exception as e:  # a missing package, or a reference that cannot be copied
+            skipped.append(f"{label} {task.name} {task.conf}: {type(e).__name__}: {e}")
+    return cells, skipped
+
+
+def measure_cells(cells: dict[str, Cell], budget: float, rounds: int) -> dict[str, float]:
+    """Median env steps/s (copies x calls / s) over ``rounds`` interleaved rounds, each giving
+    every cell ``budget / rounds`` seconds (a cell finishes the call it is in)."""
+    slot = budget / rounds
+    chunk = {}
+    for label, cell in cells.items():
+        # Warm-up, which also sizes the calls made between two looks at the clock (~10 ms).
+        calls, start = 0, time.perf_counter()
+        while (elapsed := time.perf_counter() - start) < min(0.05, slot / 2) or calls == 0:
+            cell.run(1)
+            calls += 1
+        chunk[label] = max(1, int(0.01 * calls / elapsed))
+    labels = list(cells)
+    rates: dict[str, list[float]] = {label: [] for label in labels}
+    for r in range(rounds):
+        for label in labels[r % len(labels) :] + labels[: r % len(labels)]:
+            cell, k = cells[label], chunk[label]
+            calls, start = 0, time.perf_counter()
+            while (elapsed := time.perf_counter() - start) < slot:
+                cell.run(k)
+                calls += k
+            rates[label].append(cell.copies * calls / elapsed)
+    return {label: statistics.median(v) for label, v in rates.items()}
+
+
+def run_vector(
+    tasks: Sequence[Task],
+    copies: Sequence[int],
+    ss_copies: Sequence[int],
+    budget: float,
+    rounds: int,
+) -> tuple[list[dict[str, Any]], list[str]]:
+    """Measure every task's cells; one record per cell, with its ratios to raw and mamujoco_v1."""
+    records, skipped = [], []
+    for task in tasks:
+        cells, skip = vector_cells(task, copies, VECTOR_THREADS, ss_copies)
+        skipped += skip
+        rate = measure_cells(cells, budget, rounds) if cells else {}
+        for label, cell in cells.items():
+            records.append(
+                {
+                    "section": "vector",
+                    "task": f"{task.name} {task.conf}",
+                    "env": cell.env,
+                    "copies": cell.copies,
+                    "threads": cell.threads,
+                    "steps_per_s": rate[label],
+                    "x_raw": _ratio(rate[label], rate.get("raw")),
+                    "x_mamujoco_v1": _ratio(rate[label], rate.get("mamujoco_v1")),
+                }
+            )
+        del cells  # free the copies (and their threads) before the next task
+    return records, skipped
+
+
+def target_lines(records: Sequence[dict[str, Any]], tasks: Sequence[Task]) -> list[str]:
+    """Whether each target was met, read at ``TARGET_AT`` (never an error)."""
+    n, t = TARGET_AT
+    lines = []
+    for task in tasks:
+        if task.name not in TARGETS:
+            continue
+        label = f"{task.name} {task.conf}"
+        rec = next(
+            (
+                r
+                for r in records
+                if r["task"] == label
+                and r["env"] == "ours"
+                and (r["copies"], r["threads"]) == (n, t)
+            ),
+            None,
+        )
+        if rec is None:
+            lines.append(f"{label}: not measured at N={n}, T={t}")
+            continue
+        parts = []
+        for key, name, goal in zip(
+            ("x_raw", "x_mamujoco_v1"), ("raw", "mamujoco_v1"), TARGETS[task.name]
+        ):
+            if goal is None:
+                continue
+            value = rec[key]
+            verdict = "n/a" if value is None else ("met" if value >= goal else "NOT met")
+            parts.append(f"{_fmt(value, '.2f')}x {name} (target >= {goal}x: {verdict})")
+        lines.append(f"{label} at N={n}, T={t}: " + ", ".join(parts))
+    return lines
+
+
+def _series(rows: Sequence[dict[str, Any]], env: str, threads: int = 1) -> list[tuple[int, float]]:
+    """``(copies, steps/s)`` of one env at one thread count, by copies."""
+    return sorted(
+        (r["copies"], r["steps_per_s"]) for r in rows if r["env"] == env and r["threads"] == threads
+    )
+
+
+def plot(records: Sequence[dict[str, Any]], path: Path, subtitle: str) -> None:
+    """steps/s vs N per task: ours per thread count, SuperSuit, and reference lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, NullLocator
+
+    tasks = list(dict.fromkeys(r["task"] for r in records))
+    ncols = min(2, len(tasks))
+    nrows = -(-len(tasks) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(10, 1.4 + 3.6 * nrows), dpi=100, squeeze=False)
+    for ax, task in zip(axes.flat, tasks):
+        rows = [r for r in records if r["task"] == task]
+
+        top = 0.0
+        for threads, marker, color in ((1, "o", "tab:blue"), (2, "s", "tab:orange")):
+            pts = _series(rows, "ours", threads)
+            if pts:
+                ax.plot(
+                    *zip(*pts),
+                    marker=marker,
+                    color=color,
+                    lw=2,
+                    label=f"mamujoco_pz vector env, T={threads} thread{'s' * (threads > 1)}",
+                )
+                top = max(top, *(y for _, y in pts))
+        pts = _series(rows, "supersuit")
+        if pts:
+            ax.plot(
+                *zip(*pts),
+                marker="^",
+                color="tab:purple",
+                lw=1.5,
+                ls="-.",
+                label="mamujoco_v1 + SuperSuit concat_vec_envs",
+            )
+            top = max(top, *(y for _, y in pts))
+        for env, scale, style, color, name in (
+            ("raw", 1, "-", "black", "raw MuJoCo, 1 thread"),
+            ("raw", 2, "--", "black", "2x raw (two-core limit)"),
+            ("mamujoco_v1", 1, ":", "tab:red", "mamujoco_v1, 1 env"),
+        ):
+            pts = _series(rows, env)
+            if pts:
+                ax.axhline(scale * pts[0][1], ls=style, color=color, lw=1.5, label=name)
+                top = max(top, scale * pts[0][1])
+        ax.set_xscale("log")
+        ticks = sorted({r["copies"] for r in rows})
+        ax.set_xticks(ticks, [str(x) for x in ticks])
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.set_ylim(0, 1.12 * top)
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y / 1000:g}k" if y else "0"))
+        ax.set_title(task, fontsize=13)
+        ax.set_xlabel("copies N (num_envs, log scale)", fontsize=11)
+        ax.set_ylabel("env steps/s", fontsize=11)
+        ax.tick_params(labelsize=10)
+        ax.grid(True, alpha=0.3)
+    for ax in axes.flat[len(tasks) :]:
+        ax.set_visible(False)
+    legend: dict[str, Any] = {}
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(label, handle)
+    fig.legend(
+        list(legend.values()), list(legend), loc="lower center", ncol=3, fontsize=10, frameon=False
+    )
+    fig.suptitle(f"Env throughput: env steps/s vs copies N\n{subtitle}", fontsize=14)
+    fig.tight_layout(rect=(0, 0.08 if nrows > 1 else 0.16, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
 # -- output ---------------------------------------------------------------------------------------
 
 
@@ -264,24 +576,15 @@ def table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line, "-" * len(line), *(fmt(r) for r in rows)])
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    by_name = {t.name: t for t in TASKS}
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="+", choices=list(by_name), default=list(by_name))
-    parser.add_argument("--steps", type=int, default=3000, help="steps per column per round")
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--csv", metavar="PATH", help="also write the results as CSV")
-    parser.add_argument("--quick", action="store_true", help="tiny smoke run (200 steps, 2 rounds)")
-    args = parser.parse_args(argv)
-    steps, rounds = (200, 2) if args.quick else (args.steps, args.rounds)
-    warmup = max(1, min(steps, 500) // 5)
+DEFAULT_PLOT = Path(__file__).resolve().parents[1] / "docs" / "img" / "env_throughput.png"
 
-    print(header())
-    print(
-        f"{steps} steps per round, median of {rounds} interleaved rounds, {warmup} warm-up steps\n"
-    )
+
+def run_single(
+    tasks: Sequence[Task], steps: int, rounds: int, warmup: int
+) -> tuple[list[dict[str, Any]], list[str]]:
+    """The single-env tables: one record per task and kind of actions."""
     records, skipped = [], []
-    for task in (by_name[n] for n in args.tasks):
+    for task in tasks:
         columns = {}
         for name, make in MAKERS.items():
             try:
@@ -295,6 +598,7 @@ def main(argv: Sequence[str] | None = None) -> None:
             ovh = {c: _overhead_us(rate[c], rate["raw"]) for c in COLUMNS[1:]}
             records.append(
                 {
+                    "section": "single",
                     "task": f"{task.name} {task.conf}",
                     "actions": kind,
                     **{f"{c}_steps_per_s": rate[c] for c in COLUMNS},
@@ -303,7 +607,10 @@ def main(argv: Sequence[str] | None = None) -> None:
                     "ours/v1_overhead": _ratio(ovh["ours"], ovh["mamujoco_v1"]),
                 }
             )
+    return records, skipped
 
+
+def print_single(records: Sequence[dict[str, Any]]) -> None:
     rate_headers = ["task", "actions", "raw*", "gymnasium", "mamujoco_v1", "ours", "ours/v1"]
     rate_rows = [
         [r["task"], r["actions"]]
@@ -328,13 +635,109 @@ def main(argv: Sequence[str] | None = None) -> None:
         "\n  their observation reads cfrc_ext). raw ends episodes where v5 does (torso height"
         f"\n  out of range, {TIME_LIMIT} steps) with mj_resetData + mj_forward, without reset noise."
     )
+
+
+def print_vector(records: Sequence[dict[str, Any]], tasks: Sequence[Task]) -> None:
+    headers = ["task", "env", "N", "T", "steps/s", "x raw", "x mamujoco_v1"]
+    rows = [
+        [r["task"], r["env"], str(r["copies"]), str(r["threads"])]
+        + [_fmt(r["steps_per_s"], ",.0f"), _fmt(r["x_raw"], ".2f"), _fmt(r["x_mamujoco_v1"], ".2f")]
+        for r in records
+    ]
+    print("Vector throughput, env steps/s = copies N x step calls / s (higher is better)")
+    print(table(headers, rows))
+    print(
+        "\nraw = one copy of raw physics on one thread (as above); mamujoco_v1 = one env;"
+        "\nsupersuit = mamujoco_v1 -> pad_observations_v0 / pad_action_space_v0 (where the agents'"
+        "\n  sizes differ) -> pettingzoo_env_to_vec_env_v1 -> concat_vec_envs_v1(N, num_cpus=0);"
+        "\nours = mamujoco_pz.vector.MaMuJoCoVectorEnv(num_envs=N, num_threads=T)."
+    )
+    n, t = TARGET_AT
+    print(f"\nTargets (ours at N={n}, T={t}; reported, not enforced):")
+    for line in target_lines(records, tasks):
+        print(f"  {line}")
+
+
+def _write_csv(path: str, records: Sequence[dict[str, Any]]) -> None:
+    """One CSV for both sections (a ``section`` column; cells of the other section empty)."""
+    fields = list(dict.fromkeys(k for r in records for k in r))
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields, restval="")
+        writer.writeheader()
+        writer.writerows(records)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    by_name = {t.name: t for t in TASKS}
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", choices=list(by_name), default=list(by_name))
+    parser.add_argument("--steps", type=int, default=3000, help="steps per column per round")
+    parser.add_argument("--rounds", type=int, default=5)
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument(
+        "--vector", action="store_true", help="only the vector section (default: both sections)"
+    )
+    which.add_argument("--no-vector", action="store_true", help="only the single-env tables")
+    parser.add_argument(
+        "--budget", type=float, default=1.5, help="seconds per vector cell, all rounds together"
+    )
+    parser.add_argument("--vector-rounds", type=int, default=3, help="interleaved vector rounds")
+    parser.add_argument("--csv", metavar="PATH", help="also write the results as CSV")
+    parser.add_argument(
+        "--plot",
+        metavar="PATH",
+        help=f"where the vector plot goes (default {DEFAULT_PLOT.relative_to(DEFAULT_PLOT.parents[2])};"
+        " with --quick, no plot unless given)",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="tiny smoke run (200 steps, 2 rounds; vector N = 1, 8 and 0.1 s per cell)",
+    )
+    args = parser.parse_args(argv)
+    tasks = [by_name[n] for n in args.tasks]
+    steps, rounds = (200, 2) if args.quick else (args.steps, args.rounds)
+    warmup = max(1, min(steps, 500) // 5)
+    if args.quick:
+        copies, ss_copies, budget, vrounds = (1, 8), (8,), 0.1, 1
+    else:
+        copies, ss_copies, budget, vrounds = (
+            VECTOR_COPIES,
+            SUPERSUIT_COPIES,
+            args.budget,
+            args.vector_rounds,
+        )
+    plot_path = Path(args.plot) if args.plot else (None if args.quick else DEFAULT_PLOT)
+
+    print(header())
+    records: list[dict[str, Any]] = []
+    skipped: list[str] = []
+    if not args.vector:
+        print(
+            f"{steps} steps per round, median of {rounds} interleaved rounds, "
+            f"{warmup} warm-up steps\n"
+        )
+        single, skip = run_single(tasks, steps, rounds, warmup)
+        records += single
+        skipped += skip
+        print_single(single)
+    if not args.no_vector:
+        print(
+            f"\nVector section: {budget:g} s per cell in {vrounds} interleaved round(s), median;"
+            " random actions, pre-generated\n"
+        )
+        vector, skip = run_vector(tasks, copies, ss_copies, budget, vrounds)
+        records += vector
+        skipped += skip
+        print_vector(vector, tasks)
+        if plot_path is not None and vector:
+            machine = header().splitlines()[0].removeprefix("machine: ")
+            plot(vector, plot_path, f"{machine}; random actions, {budget:g} s per point")
+            print(f"wrote {plot_path}")
     for line in skipped:
         print(f"n/a: {line}")
     if args.csv and records:
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(records[0]))
-            writer.writeheader()
-            writer.writerows(records)
+        _write_csv(args.csv, records)
         print(f"wrote {args.csv}")
 
 

@@ -1,6 +1,7 @@
 """mamujoco_pz: Multi-Agent MuJoCo and the continuous matrix game as PettingZoo ParallelEnvs.
 
     from mamujoco_pz import mamujoco_v0, matrix_game_v0
+from mamujoco_pz.array_api import ParallelEnvVectorAdapter, VectorMultiAgentEnv, vectorize
     env = mamujoco_v0.parallel_env("HalfCheetah", "6x1")
 
 or through the PettingZoo registry: ``pettingzoo.make("parallel", "mamujoco_pz/HalfCheetah-6x1-v0")``.
@@ -8,6 +9,7 @@ For training, :func:`vector_env` steps many copies on C threads and returns arra
 """
 
 from mamujoco_pz import mamujoco_v0, matrix_game_v0
+from mamujoco_pz.array_api import ParallelEnvVectorAdapter, VectorMultiAgentEnv, vectorize
 from mamujoco_pz.mamujoco import MaMuJoCoEnv, parallel_env
 from mamujoco_pz.matrix_game import MatrixGameEnv
 from mamujoco_pz.registration import TASKS, register_all, task_id
@@ -25,9 +27,12 @@ __all__ = [
     "MaMuJoCoEnv",
     "MaMuJoCoVectorEnv",
     "MatrixGameEnv",
+    "ParallelEnvVectorAdapter",
+    "VectorMultiAgentEnv",
     "mamujoco_v0",
     "matrix_game_v0",
     "parallel_env",
     "task_id",
     "vector_env",
+    "vectorize",
 ]
