@@ -239,7 +239,9 @@ class MaMuJoCoVectorEnv:
             for agent, dim in zip(agents, self.act_dims):
                 a = np.asarray(actions[agent])
                 if a.dtype.kind not in "fiu":
-                    raise ValueError(f"actions of {agent} must be real numbers, got dtype {a.dtype}")
+                    raise ValueError(
+                        f"actions of {agent} must be real numbers, got dtype {a.dtype}"
+                    )
                 if a.shape != (n, dim):
                     raise ValueError(
                         f"actions of {agent} must have shape (num_envs, act_dim) = ({n}, {dim}), "
