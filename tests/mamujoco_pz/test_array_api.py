@@ -15,7 +15,7 @@ from pettingzoo import ParallelEnv
 from mamujoco_pz import MaMuJoCoEnv, MaMuJoCoVectorEnv, matrix_game_v0
 from mamujoco_pz.array_api import ParallelEnvVectorAdapter, VectorMultiAgentEnv, vectorize
 
-FINAL_KEYS = {"_final", "final_observation", "final_state", "episode_return", "episode_length"}
+FINAL_KEYS = {"_final_obs", "final_obs", "final_state", "episode_return", "episode_length"}
 
 
 class Relay(ParallelEnv):
@@ -255,13 +255,11 @@ def assert_matches_by_hand(env_fns_or_fn, n, seed, steps, action_seed=0, actions
                 assert infos["active"][a][i] == (a in r["live"])
                 assert infos["agent_rewards"][a][i] == r["agent_rewards"][a]
             if done.any():
-                assert infos["_final"][i] == done[i]
+                assert infos["_final_obs"][i] == done[i]
             if done[i]:
                 ends += 1
                 for a in agents:
-                    np.testing.assert_array_equal(
-                        infos["final_observation"][a][i], r["final_obs"][a]
-                    )
+                    np.testing.assert_array_equal(infos["final_obs"][a][i], r["final_obs"][a])
                 np.testing.assert_array_equal(infos["final_state"][i], r["final_state"])
                 assert infos["episode_return"][i] == r["ret"]
                 assert infos["episode_length"][i] == r["length"]
@@ -333,9 +331,9 @@ def test_relay_rules_by_value():
     obs, rew, term, trunc, infos, _ = seen[3]
     np.testing.assert_array_equal(term, [True, False])
     np.testing.assert_array_equal(trunc, [False, False])
-    np.testing.assert_array_equal(infos["_final"], [True, False])
-    np.testing.assert_array_equal(infos["final_observation"]["agent_0"][0], [8.0])
-    np.testing.assert_array_equal(infos["final_observation"]["agent_2"][0], np.zeros(3))
+    np.testing.assert_array_equal(infos["_final_obs"], [True, False])
+    np.testing.assert_array_equal(infos["final_obs"]["agent_0"][0], [8.0])
+    np.testing.assert_array_equal(infos["final_obs"]["agent_2"][0], np.zeros(3))
     np.testing.assert_array_equal(infos["final_state"][0], [8.0, 0, 0, 0, 0, 0])
     np.testing.assert_array_equal(obs["agent_2"][0], [100.0] * 3)  # episode 1, t 0
     assert infos["episode_return"][0] == 2.0 + 2.0 + 1.5 + 1.0
@@ -359,7 +357,7 @@ def test_relay_other_endings():
     venv = vectorize(partial(Relay, 1, "both"), 2)
     venv.reset(seed=0)
     _, _, term, trunc, infos = venv.step(zeros)
-    assert term.all() and trunc.all() and infos["_final"].all()
+    assert term.all() and trunc.all() and infos["_final_obs"].all()
     # flagged agents that stay in env.agents: they leave, and the episode ends on the flags
     venv = vectorize(partial(Relay, 4, "terminate", ("agent_2", "agent_1"), keep_done=True), 2)
     venv.reset(seed=0)

@@ -5,7 +5,7 @@
   observations, ``state()``, rewards, flags, infos and the final observations / state at
   auto-reset, over 2000 seeded random steps with many auto-resets, at 1 and 2 threads.
 - The thread count does not change a single bit.
-- SAME_STEP auto-reset: ``_final``, ``final_observation``, ``final_state``, ``episode_return``,
+- SAME_STEP auto-reset: ``_final_obs``, ``final_obs``, ``final_state``, ``episode_return``,
   ``episode_length`` in the steps where a copy ended, and only there.
 - Seeding, padded observations / actions, bad input, an unstable copy, every registered task.
 """
@@ -20,14 +20,12 @@ import pytest
 import mamujoco_pz
 from mamujoco_pz import MaMuJoCoVectorEnv, parallel_env
 
-FINAL_KEYS = ("_final", "final_observation", "final_state", "episode_return", "episode_length")
+FINAL_KEYS = ("_final_obs", "final_obs", "final_state", "episode_return", "episode_length")
 
-# Rewards and reward parts may differ from the ParallelEnv's in the last bits: the vector env's
-# ctrl batch comes out of a fancy index along axis 1 (``flat[:, ctrl_from_flat]``), which numpy
-# lays out column-major, so ``np.vecdot`` sums each row of the control cost with a strided loop
-# while the ParallelEnv's single contiguous row takes the SIMD one (Ant 4x2: 8.9e-16).
-# Observations, state and flags are compared exactly.
-REWARD_TOL = 1e-12
+# Everything is compared exactly, rewards included: both views hand C-ordered rows to the same
+# numpy reductions. (A column-major ctrl batch, as ``flat[:, ctrl_from_flat]`` makes, has
+# ``np.vecdot`` sum each row with a strided loop instead of the contiguous one, and Ant 4x2's
+# control cost then differed by 8.9e-16.)
 
 
 def random_actions(env: MaMuJoCoVectorEnv, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -55,17 +53,16 @@ def assert_same(got: np.ndarray, want: np.ndarray, where: str) -> None:
 
 def assert_same_infos(infos: dict, want: list[dict], where: str) -> None:
     """The vector env's infos equal the ParallelEnvs' (``want[i]``: copy ``i``'s): same keys,
-    same values (floats within ``REWARD_TOL``, NaN where NaN)."""
+    same values (NaN where NaN)."""
     keys = set(infos) - set(FINAL_KEYS)
     for i, w in enumerate(want):
         assert keys == set(w), f"{where}, copy {i}: info keys {sorted(keys)} != {sorted(w)}"
     for k in keys:
         got, ref = infos[k], np.array([w[k] for w in want])
         assert got.shape == ref.shape, f"{where}: infos[{k!r}] shape"
-        if ref.dtype == bool:
-            ok = got == ref
-        else:
-            ok = (np.abs(got - ref) <= REWARD_TOL) | (got == ref) | (np.isnan(got) & np.isnan(ref))
+        ok = got == ref
+        if ref.dtype != bool:
+            ok |= np.isnan(got) & np.isnan(ref)
         assert ok.all(), f"{where}, copies {np.flatnonzero(~ok)}: infos[{k!r}] {got} != {ref}"
 
 
@@ -101,11 +98,11 @@ def step_and_compare(
         r_obs, r_rew, r_term, r_trunc, r_infos = ref.step({a: actions[a][i] for a in agents})
         term, trunc = r_term["agent_0"], r_trunc["agent_0"]
         assert (terminated[i], truncated[i]) == (term, trunc), f"{at}: flags"
-        assert abs(rewards[i] - r_rew["agent_0"]) <= REWARD_TOL, f"{at}: reward"
+        assert rewards[i] == r_rew["agent_0"], f"{at}: reward {rewards[i]} != {r_rew['agent_0']}"
         ref_infos.append(r_infos["agent_0"])
         if term or trunc:
-            final = copy_obs(infos["final_observation"], i, agents)
-            assert_same(final, ref_obs(r_obs, agents), f"{at}: final_observation")
+            final = copy_obs(infos["final_obs"], i, agents)
+            assert_same(final, ref_obs(r_obs, agents), f"{at}: final_obs")
             assert_same(infos["final_state"][i], ref.state(), f"{at}: final_state")
             r_obs, _ = ref.reset()
         assert_same(copy_obs(obs, i, agents), ref_obs(r_obs, agents), f"{at}: obs")
@@ -182,6 +179,15 @@ def test_equals_independent_parallel_envs(
     assert (n_term > 0) == terminates
 
 
+@pytest.mark.parametrize("num_threads", [1, 2])
+@pytest.mark.parametrize(("scenario", "agent_conf"), [("Ant", "4x2"), ("HalfCheetah", "6x1")])
+def test_one_copy_equals_a_parallel_env(scenario, agent_conf, num_threads):
+    ends, _, _ = run_against_parallel(
+        scenario, agent_conf, num_envs=1, num_threads=num_threads, max_cycles=40, steps=200
+    )
+    assert ends[0] >= 3
+
+
 def trace(env: MaMuJoCoVectorEnv, steps: int, seed: int) -> list[np.ndarray]:
     """Every array the env returns over ``steps`` seeded random steps (auto-resets included)."""
     obs, infos = env.reset(seed=seed)
@@ -191,7 +197,7 @@ def trace(env: MaMuJoCoVectorEnv, steps: int, seed: int) -> list[np.ndarray]:
         obs, rewards, terminated, truncated, infos = env.step(random_actions(env, rng))
         out += [env.pad_observations(obs), env.state(), rewards, terminated, truncated]
         for k, v in sorted(infos.items()):
-            out += [env.pad_observations(v)] if k == "final_observation" else [v]
+            out += [env.pad_observations(v)] if k == "final_obs" else [v]
     return out
 
 
@@ -245,8 +251,8 @@ def test_same_step_auto_reset(scenario, agent_conf, max_cycles):
         else:
             ended_steps += 1
             partial_steps += not done.all()
-            assert infos["_final"].dtype == bool and infos["_final"].shape == (n,)
-            np.testing.assert_array_equal(infos["_final"], done, err_msg=f"step {t}")
+            assert infos["_final_obs"].dtype == bool and infos["_final_obs"].shape == (n,)
+            np.testing.assert_array_equal(infos["_final_obs"], done, err_msg=f"step {t}")
         for i, ref in enumerate(refs):
             r_obs, r_rew, r_term, r_trunc, _ = ref.step({a: actions[a][i] for a in agents})
             if not done[i]:
@@ -254,10 +260,10 @@ def test_same_step_auto_reset(scenario, agent_conf, max_cycles):
                 continue
             where = f"step {t}, copy {i}"
             # The ended episode's last observation and state, its return and length ...
-            final = copy_obs(infos["final_observation"], i, agents)
-            assert_same(final, ref_obs(r_obs, agents), f"{where}: final_observation")
+            final = copy_obs(infos["final_obs"], i, agents)
+            assert_same(final, ref_obs(r_obs, agents), f"{where}: final_obs")
             assert_same(infos["final_state"][i], ref.state(), f"{where}: final_state")
-            assert infos["episode_return"][i] == pytest.approx(returns[i], rel=1e-12, abs=1e-12)
+            assert infos["episode_return"][i] == returns[i], where  # same sums, same order
             assert infos["episode_length"][i] == lengths[i], where
             # ... and, in the same step, the first observation of the next episode.
             r_obs, _ = ref.reset()
@@ -266,9 +272,8 @@ def test_same_step_auto_reset(scenario, agent_conf, max_cycles):
             assert not np.array_equal(final, ref_obs(r_obs, agents))
             returns[i], lengths[i] = 0.0, 0
     assert ended_steps >= 5
-    if scenario == "Ant":  # copies that fell end alone; those that did not, together
-        assert partial_steps > 0
-        assert lengths.max() < max_cycles
+    # Ant copies fall at different times and end alone; HalfCheetah's all truncate together.
+    assert (partial_steps > 0) == (scenario == "Ant")
 
 
 def reset_obs(env: MaMuJoCoVectorEnv, **kwargs) -> np.ndarray:
@@ -317,7 +322,7 @@ def assert_outputs_equal(env: MaMuJoCoVectorEnv, got: tuple, want: tuple, where:
         elif isinstance(y, dict):
             assert x.keys() == y.keys(), where
             for key in y:
-                pad = env.pad_observations if key == "final_observation" else np.asarray
+                pad = env.pad_observations if key == "final_obs" else np.asarray
                 assert_same(pad(x[key]), pad(y[key]), f"{where}: infos[{key!r}]")
         else:
             assert_same(x, y, f"{where}: output {k}")
@@ -361,7 +366,7 @@ def test_padded_observations_and_actions(scenario, agent_conf):
         assert_outputs_equal(by_dict, by_array.step(array), want, f"step {t}")
         assert_same(by_array.state(), by_dict.state(), f"step {t}: state")
         obs = want[0]
-        ended |= "_final" in want[4]
+        ended |= "_final_obs" in want[4]
     assert ended
 
 
@@ -387,11 +392,17 @@ def test_constructor_errors(kwargs, match):
         MaMuJoCoVectorEnv("HalfCheetah", **kwargs)
 
 
-@pytest.mark.parametrize("seed", [True, 1.5, "1"])
+@pytest.mark.parametrize("seed", [True, 1.5, "1", -1])
 def test_bad_seed(seed):
     env = MaMuJoCoVectorEnv("HalfCheetah", "2x3", num_envs=2)
-    with pytest.raises(ValueError, match=r"seed must be an int or None"):
+    with pytest.raises(ValueError, match=r"seed must be an int >= 0 or None"):
         env.reset(seed=seed)
+
+
+def test_numpy_integer_sizes_are_accepted():
+    env = MaMuJoCoVectorEnv("HalfCheetah", "2x3", num_envs=np.int64(3), num_threads=np.int32(2))
+    obs, _ = env.reset(seed=np.int64(4))
+    assert env.num_envs == 3 and obs["agent_0"].shape[0] == 3
 
 
 def test_step_before_reset():
@@ -400,25 +411,22 @@ def test_step_before_reset():
         env.step({a: np.zeros((2, 3)) for a in env.possible_agents})
 
 
-def _zeros(n: int = 3, dim: int = 3, dtype=np.float64) -> dict[str, np.ndarray]:
-    return {"agent_0": np.zeros((n, dim), dtype), "agent_1": np.zeros((n, dim), dtype)}
-
-
 def _with(**changes) -> dict[str, np.ndarray]:
-    out = {**_zeros(), **changes}
+    """Zero actions for both agents, with ``changes`` (None: drop that agent)."""
+    out = {"agent_0": np.zeros((3, 3)), "agent_1": np.zeros((3, 3)), **changes}
     return {k: v for k, v in out.items() if v is not None}
 
 
-def _nan_at(copy: int, value: float = np.nan) -> dict[str, np.ndarray]:
+def _nan_at(row: int, value: float = np.nan) -> dict[str, np.ndarray]:
     a = np.zeros((3, 3))
-    a[copy, 1] = value
+    a[row, 1] = value
     return _with(agent_1=a)
 
 
 def _padded(shape=(3, 2, 3), dtype=np.float64, bad: float | None = None) -> np.ndarray:
     a = np.zeros(shape, dtype)
     if bad is not None:
-        a[0, 0, 0] = bad
+        a[0, 0, 0] = bad  # agent_0's first action in copy 0
     return a
 
 
@@ -449,7 +457,8 @@ BAD_ACTIONS = {
     "padded too wide": (_padded((3, 2, 4)), rf"{PADDED}float64 \(3, 2, 4\)"),
     "padded too few agents": (_padded((3, 1, 3)), rf"{PADDED}float64 \(3, 1, 3\)"),
     "padded too few rows": (_padded((2, 2, 3)), rf"{PADDED}float64 \(2, 2, 3\)"),
-    "padded flat": (_padded((3, 6)), rf"{PADDED}float64 \(3, 6\)"),
+    "padded 2-D": (_padded((3, 6)), rf"{PADDED}float64 \(3, 6\)"),
+    "padded 1-D": (_padded((18,)), rf"{PADDED}float64 \(18,\)"),
     "padded string": (_padded(dtype="U3"), rf"{PADDED}<U3 \(3, 2, 3\)"),
 }
 
@@ -502,11 +511,11 @@ def test_unstable_copy_is_truncated_and_reset_alone(scenario, agent_conf, field,
             continue
         np.testing.assert_array_equal(infos["unstable"], [False, True, False])
         np.testing.assert_array_equal(truncated, [False, True, False])
-        np.testing.assert_array_equal(infos["_final"], [False, True, False])
+        np.testing.assert_array_equal(infos["_final_obs"], [False, True, False])
         assert not terminated[1]
         assert infos["episode_length"][1] == 6
         assert np.isfinite(rewards).all() and np.isfinite(infos["final_state"]).all()
-        assert all(np.isfinite(v).all() for v in infos["final_observation"].values())
+        assert all(np.isfinite(v).all() for v in infos["final_obs"].values())
         # Auto-reset: copy 1 starts its next episode (from its own stream) with finite values.
         assert all(np.isfinite(v).all() for v in obs.values())
         assert np.isfinite(vec.state()).all()
@@ -533,7 +542,7 @@ def test_every_registered_task(scenario, agent_conf):
         assert vec.state().shape == (n, *vec.state_space.shape)
         assert vec.state().dtype == vec.state_space.dtype
         for k, v in infos.items():
-            if k != "final_observation":
+            if k != "final_obs":
                 assert np.shape(v)[0] == n, k
 
     check_shapes(*reset_and_compare(vec, refs, seed=0))

@@ -3,7 +3,7 @@
 The rollout layout follows the vector env's SAME_STEP auto-reset: row ``t`` holds the observation
 ``o_t`` the policy acted on, the reward ``r_t`` and the end flags of that step; when an episode
 ended at ``t`` the row ``t + 1`` already belongs to the next episode, and the last observation of
-the finished one is only in ``infos["final_observation"]``, whose value the caller passes as
+the finished one is only in ``infos["final_obs"]``, whose value the caller passes as
 ``final_values[t]``.
 
 Per step, with ``V_next`` the value of the state that followed ``o_t``:

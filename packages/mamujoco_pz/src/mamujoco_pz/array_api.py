@@ -89,20 +89,20 @@ class VectorMultiAgentEnv(Protocol):
 
     | key | shape | meaning |
     |-----|-------|---------|
-    | ``_final`` | ``[N]`` bool | the copy's episode ended in this step |
-    | ``final_observation`` | ``{agent: [N, obs_dim]}`` | the last observations of the ended episode |
+    | ``_final_obs`` | ``[N]`` bool | the copy's episode ended in this step |
+    | ``final_obs`` | ``{agent: [N, obs_dim]}`` | the last observations of the ended episode |
     | ``final_state`` | ``[N, state_dim]`` | the last global state of the ended episode |
     | ``episode_return`` | ``[N]`` float64 | the ended episode's summed team reward (0 elsewhere) |
     | ``episode_length`` | ``[N]`` int64 | the ended episode's number of steps (0 elsewhere) |
 
-    ``final_observation`` and ``final_state`` are valid where ``_final`` is True (both
+    ``final_obs`` and ``final_state`` are valid where ``_final_obs`` is True (both
     implementations give the step's pre-reset values in every row).
 
     ## Seeding
     ``reset(seed=s)`` seeds copy ``i`` with ``s + i``; ``reset()`` (``seed=None``) and every
     auto-reset continue each copy's random stream. A non-int seed raises ``ValueError``.
 
-    Implementations also declare ``metadata = {"autoreset_mode": "SameStep"}`` (not checked by
+    Implementations also declare ``metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}`` (not checked by
     ``isinstance``, which only looks for the members below).
     """
 
@@ -217,7 +217,7 @@ class ParallelEnvVectorAdapter:
             ``possible_agents`` or spaces.
     """
 
-    metadata = {"autoreset_mode": "SameStep"}
+    metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}
 
     def __init__(self, env_fns: Sequence[Callable[[], ParallelEnv]]) -> None:
         env_fns = list(env_fns)
@@ -362,8 +362,8 @@ class ParallelEnvVectorAdapter:
         done = terminated | truncated
         if done.any():
             self._obs = obs
-            infos["_final"] = done
-            infos["final_observation"] = {a: v.copy() for a, v in obs.items()}
+            infos["_final_obs"] = done
+            infos["final_obs"] = {a: v.copy() for a, v in obs.items()}
             infos["final_state"] = self.state()
             infos["episode_return"] = np.where(done, self._returns, 0.0)
             infos["episode_length"] = np.where(done, self._steps, 0)

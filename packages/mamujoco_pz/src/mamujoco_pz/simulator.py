@@ -145,7 +145,22 @@ class ThreadedSimulator(BatchSimulator):
             model, nsim=num_envs, nthread=num_threads, persistent=rne_post_constraint
         )
         self._batch.reset()
+        # Bind every field the tasks read now: a field bound between calls reads zero until the
+        # batch's next call.
         self._bound: dict[str, np.ndarray] = {}
+        for name in (
+            "qfrc_actuator",
+            "cinert",
+            "cvel",
+            "xpos",
+            "xipos",
+            "ten_length",
+            "ten_velocity",
+            "ten_J",
+        ):
+            if name.startswith("ten_") and model.ntendon == 0:
+                continue
+            self._bound[name] = self._batch.bind(name)
         self._ctrl = self._batch.bind("ctrl")
         self._qpos = self._batch.bind("qpos")
         self._qvel = self._batch.bind("qvel")

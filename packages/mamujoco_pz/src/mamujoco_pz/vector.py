@@ -31,13 +31,13 @@ class MaMuJoCoVectorEnv:
     | rewards, terminated, truncated | ``[num_envs]`` (the team reward; flags shared by all agents) |
     | infos | ``{name: [num_envs]}``: reward parts, other v5 infos, ``unstable`` |
 
-    ## Auto-reset (Gymnasium's ``SAME_STEP`` convention)
+    ## Auto-reset (Gymnasium's ``SAME_STEP`` mode, with its ``final_obs`` / ``_final_obs`` names)
     When a copy's episode ends in ``step``, that copy is reset within the same call: the
     returned observations (and ``state()``) of that copy are the first of its next episode, while
     its reward, flags and infos are those of the step that ended the episode. The last
-    observations of the ended episode are in ``infos["final_observation"]`` (``{agent:
+    observations of the ended episode are in ``infos["final_obs"]`` (``{agent:
     [num_envs, obs_dim]}``) and ``infos["final_state"]`` (``[num_envs, state_dim]``), valid where
-    ``infos["_final"]`` is True; ``infos["episode_return"]`` and ``infos["episode_length"]``
+    ``infos["_final_obs"]`` is True; ``infos["episode_return"]`` and ``infos["episode_length"]``
     hold the ended episodes' team return and length there. These keys are present only in a step
     where some copy ended.
 
@@ -58,7 +58,7 @@ class MaMuJoCoVectorEnv:
         num_threads: Threads stepping the physics (>= 1; the calling thread included).
     """
 
-    metadata = {"autoreset_mode": "SameStep"}
+    metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}
 
     def __init__(
         self,
@@ -75,8 +75,9 @@ class MaMuJoCoVectorEnv:
         **kwargs: Any,
     ) -> None:
         for name, value in (("num_envs", num_envs), ("num_threads", num_threads)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+        num_envs, num_threads = int(num_envs), int(num_threads)
         task = compile_task(
             scenario,
             agent_conf,
@@ -138,8 +139,8 @@ class MaMuJoCoVectorEnv:
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """Reset every copy; ``seed=s`` seeds copy ``i`` with ``s + i``."""
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-                raise ValueError(f"seed must be an int or None, got {seed!r}")
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
             self._rngs = [seeding.np_random(int(seed) + i)[0] for i in range(self.num_envs)]
         ids = np.arange(self.num_envs)
         self._reset_copies(ids)
@@ -181,8 +182,8 @@ class MaMuJoCoVectorEnv:
         done = terminated | truncated
         if done.any():
             ids = np.flatnonzero(done)
-            infos["_final"] = done
-            infos["final_observation"] = self._observations(features)
+            infos["_final_obs"] = done
+            infos["final_obs"] = self._observations(features)
             infos["final_state"] = features[:, task.state_index]
             infos["episode_return"] = np.where(done, self._returns, 0.0)
             infos["episode_length"] = np.where(done, self._steps, 0)
