@@ -214,6 +214,14 @@ class ThreadedSimulator(BatchSimulator):
         after = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
         return failed | (after != before)
 
+    def get_rows(self) -> np.ndarray:
+        """A copy of every copy's integration state row (``mjSTATE_INTEGRATION``)."""
+        return np.array(self._batch.state, copy=True)
+
+    def set_rows(self, rows: np.ndarray) -> None:
+        """Restore :meth:`get_rows`; the next step continues exactly from there."""
+        self._batch.state[:] = rows
+
     def set_state(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
         self.set_states(np.array([i]), qpos[None], qvel[None])
 

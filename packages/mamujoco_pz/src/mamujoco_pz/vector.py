@@ -121,6 +121,7 @@ class MaMuJoCoVectorEnv:
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._returns = np.zeros(num_envs)
         self._needs_reset = True
+        self._before = None
 
     # -- spaces ---------------------------------------------------------------------------------
 
@@ -145,6 +146,7 @@ class MaMuJoCoVectorEnv:
         ids = np.arange(self.num_envs)
         self._reset_copies(ids)
         self._features = self.task.layout.build(self._sim.field)
+        self._before = self._pre_step()
         self._needs_reset = False
         infos = {
             k: np.asarray(v, dtype=np.float64)
@@ -162,7 +164,7 @@ class MaMuJoCoVectorEnv:
         ctrl = self._ctrl(actions)
         task, sim = self.task, self._sim
         dyn, p = task.robot.dynamics, task.params
-        before = dyn.pre_step(sim, p)
+        before = self._before
         unstable = sim.step(ctrl)
         features = task.layout.build(sim.field)
         if not math.isfinite(np.add.reduce(features, axis=None)):
@@ -190,7 +192,41 @@ class MaMuJoCoVectorEnv:
             self._reset_copies(ids)
             features = task.layout.build(sim.field)
         self._features = features
+        self._before = self._pre_step()
         return self._observations(features), reward, terminated, truncated, infos
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed to continue exactly from here (for checkpoints): the copies'
+        integration state rows (warm start included), random streams, step counters and the
+        quantities the next step reads. Picklable."""
+        sim = self._sim
+        return {
+            "num_envs": self.num_envs,
+            "rows": sim.get_rows(),
+            "cfrc_ext": sim._cfrc_ext.copy(),
+            "rngs": [rng.bit_generator.state for rng in self._rngs],
+            "steps": self._steps.copy(),
+            "returns": self._returns.copy(),
+            "features": self._features.copy(),
+            "before": None if self._before is None else np.array(self._before, copy=True),
+            "needs_reset": self._needs_reset,
+        }
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`get_state`'s result (same task and ``num_envs``)."""
+        if state["num_envs"] != self.num_envs:
+            raise ValueError(
+                f"state is of {state['num_envs']} copies, this env has {self.num_envs}"
+            )
+        self._sim.set_rows(state["rows"])
+        self._sim._cfrc_ext[:] = state["cfrc_ext"]
+        for rng, rng_state in zip(self._rngs, state["rngs"]):
+            rng.bit_generator.state = rng_state
+        self._steps[:] = state["steps"]
+        self._returns[:] = state["returns"]
+        self._features = np.array(state["features"], copy=True)
+        self._before = state["before"]
+        self._needs_reset = state["needs_reset"]
 
     def state(self) -> np.ndarray:
         """``[num_envs, state_dim]``: the Gymnasium v5 observation of every copy."""
@@ -208,6 +244,11 @@ class MaMuJoCoVectorEnv:
         self._sim = None  # type: ignore[assignment]
 
     # -- internals ------------------------------------------------------------------------------
+
+    def _pre_step(self):
+        # What the next step's reward compares against (e.g. the x position), taken now: after a
+        # restore the batch's derived fields are those of another call.
+        return self.task.robot.dynamics.pre_step(self._sim, self.task.params)
 
     def _observations(self, features: np.ndarray) -> dict[str, np.ndarray]:
         flat = features[:, self.task.obs_index]

@@ -1,0 +1,177 @@
+"""Typed configuration of an ACPPO run, with the paper's and a tuned preset.
+
+Every field has a docstring (the CLI of ``examples/train_acppo.py`` is generated from them by
+tyro). ``ACPPOConfig.validate`` rejects bad values before any work starts, naming the field and
+what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+Algo = Literal["acppo-ps", "acppo-d", "acppo-ha"]
+"""ACPPO-PS: shared weights, soft threshold (eq. 20). ACPPO-D: shared weights, hard threshold
+(eq. 15). ACPPO-HA: one network per agent, soft threshold."""
+
+
+@dataclass
+class ACPPOConfig:
+    """An ACPPO run: task, budget, algorithm hyper-parameters, outputs."""
+
+    # -- task ---------------------------------------------------------------------------------
+    env: str = "HalfCheetah"
+    """A mamujoco_pz scenario (HalfCheetah, Ant, ManyAgentSwimmer, ...), or ``matrix_game``."""
+    agent_conf: str | None = "6x1"
+    """Partition of the robot among agents (e.g. ``6x1``); ignored by the matrix game."""
+    agent_obsk: int | None = 1
+    """Observation depth in the joint graph (None: every agent observes the full state)."""
+    max_cycles: int | None = None
+    """Episode length; None: the task's default (1000 for most robots)."""
+
+    # -- algorithm ----------------------------------------------------------------------------
+    algo: Algo = "acppo-ps"
+    """acppo-ps (shared weights, soft threshold), acppo-d (shared, hard) or acppo-ha (per agent)."""
+    seed: int = 1
+    """Seed of the networks, the action noise and the envs (copy i of the envs gets seed + i)."""
+    total_steps: int = 2_000_000
+    """Env steps of one copy summed over copies (the paper's x axis)."""
+    num_envs: int = 4
+    """Rollout envs (paper: 4 rollout threads)."""
+    num_threads: int = 2
+    """Threads stepping the physics (mamujoco_pz tasks)."""
+    rollout_length: int = 1000
+    """Steps per env per iteration (paper: episode length 1000; batch = num_envs x this)."""
+    gamma: float = 0.99
+    """Discount."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    actor_lr: float = 5e-6
+    """Actor learning rate (paper Table 2)."""
+    critic_lr: float = 5e-3
+    """Critic learning rate (paper Table 1); the advantage network uses it too."""
+    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    """RMSprop for ACPPO (paper §5), Adam otherwise."""
+    ppo_epochs: int = 50
+    """Policy epochs per iteration (paper Table 2: 50 for ACPPO)."""
+    critic_epochs: int = 5
+    """Epochs of the critic and of the advantage network per iteration."""
+    num_minibatches: int = 1
+    """Mini-batches per epoch (paper: 1)."""
+    clip_eps: float = 0.2
+    """PPO clip range."""
+    alpha_eps: float = 0.2
+    """Clip range of the soft coefficient, ``clip(exp(.), 1 - eps, 1 + eps)`` (eq. 20)."""
+    entropy_coef: float = 0.01
+    """Entropy bonus."""
+    max_grad_norm: float = 10.0
+    """Gradient clipping (paper: 10)."""
+    hidden_sizes: tuple[int, ...] = (64,)
+    """Hidden layers of every network (paper: one layer of 64)."""
+    activation: Literal["relu", "tanh"] = "relu"
+    """Activation (paper: ReLU)."""
+    std_x_coef: float = 1.0
+    """Std parameterisation ``sigmoid(log_std / std_x_coef) * std_y_coef`` (paper: 1)."""
+    std_y_coef: float = 0.5
+    """See std_x_coef (paper: 0.5)."""
+    advantage_source: Literal["gae", "network"] = "gae"
+    """Which advantage enters eq. 21: the GAE estimate (default) or the advantage network."""
+    agent_order: Literal["random", "fixed"] = "random"
+    """Order of the agents' policy subsets: a fresh permutation per iteration, or 0..n-1."""
+    normalize_advantages: bool = True
+    """Standardise the advantages of a batch before the policy loss."""
+    value_normalization: bool = True
+    """Normalise the critic's targets with running statistics."""
+
+    # -- outputs ------------------------------------------------------------------------------
+    run_dir: str | None = None
+    """Output directory; None: ``runs/<env>__<algo>__<seed>__<time>``."""
+    checkpoint_every: int = 10
+    """Write a checkpoint every this many iterations (atomically; the last one is kept)."""
+    eval_episodes: int = 32
+    """Deterministic evaluation episodes at the end (paper: 32)."""
+    progress: bool = True
+    """Show a progress bar."""
+
+    def validate(self) -> ACPPOConfig:
+        """Raise ValueError naming the first bad field and what is allowed; returns self."""
+        positive_ints = (
+            "total_steps",
+            "num_envs",
+            "num_threads",
+            "rollout_length",
+            "ppo_epochs",
+            "critic_epochs",
+            "num_minibatches",
+            "checkpoint_every",
+        )
+        for name in positive_ints:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+        if self.eval_episodes < 0:
+            raise ValueError(f"eval_episodes must be >= 0, got {self.eval_episodes!r}")
+        positive_floats = ("actor_lr", "critic_lr", "clip_eps", "alpha_eps", "max_grad_norm")
+        for name in positive_floats + ("std_x_coef", "std_y_coef"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in ("gamma", "gae_lambda"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+        if not 0.0 < self.alpha_eps < 1.0:
+            raise ValueError(f"alpha_eps must be in (0, 1), got {self.alpha_eps!r}")
+        if self.entropy_coef < 0:
+            raise ValueError(f"entropy_coef must be >= 0, got {self.entropy_coef!r}")
+        if not self.hidden_sizes or any(h < 1 for h in self.hidden_sizes):
+            raise ValueError(f"hidden_sizes must be positive ints, got {self.hidden_sizes!r}")
+        batch = self.num_envs * self.rollout_length
+        if self.total_steps < batch:
+            raise ValueError(
+                f"total_steps ({self.total_steps}) is smaller than one batch "
+                f"(num_envs x rollout_length = {batch})"
+            )
+        if self.num_minibatches > batch:
+            raise ValueError(f"num_minibatches must be <= the batch size {batch}")
+        return self
+
+    @property
+    def shared(self) -> bool:
+        """Whether the agents share weights (ACPPO-PS and -D)."""
+        return self.algo != "acppo-ha"
+
+    @property
+    def threshold(self) -> Literal["soft", "hard"]:
+        """The coefficient rule: hard for ACPPO-D (eq. 15), soft otherwise (eq. 20)."""
+        return "hard" if self.algo == "acppo-d" else "soft"
+
+
+PRESETS: dict[str, ACPPOConfig] = {
+    # Tables 1-2 of the paper exactly.
+    "paper": ACPPOConfig(),
+    # Learns within a few million steps on 2 cores: the paper's actor lr (5e-6) comes from an
+    # early HAPPO script whose authors later used 5e-4; fewer policy epochs keep updates short.
+    "tuned": ACPPOConfig(
+        actor_lr=5e-4,
+        critic_lr=5e-3,
+        ppo_epochs=10,
+        critic_epochs=5,
+        num_minibatches=4,
+        num_envs=8,
+        rollout_length=250,
+        activation="tanh",
+    ),
+}
+
+
+def preset(name: str, **overrides: object) -> ACPPOConfig:
+    """A copy of preset ``name`` ("paper" or "tuned") with fields overridden."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; available: {sorted(PRESETS)}")
+    return dataclasses.replace(PRESETS[name], **overrides)
+
+
+__all__ = ["PRESETS", "ACPPOConfig", "Algo", "preset", "field"]
