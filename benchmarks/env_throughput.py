@@ -558,6 +558,10 @@ def header() -> str:
     )
 
 
+def _load() -> str:
+    return f"{os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "unknown"
+
+
 def _fmt(value: float | None, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
@@ -710,6 +714,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     plot_path = Path(args.plot) if args.plot else (None if args.quick else DEFAULT_PLOT)
 
     print(header())
+    print(f"load average (1 min) at start: {_load()}")
     records: list[dict[str, Any]] = []
     skipped: list[str] = []
     if not args.vector:
@@ -736,6 +741,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             print(f"wrote {plot_path}")
     for line in skipped:
         print(f"n/a: {line}")
+    # This run keeps up to 2 cores busy itself; more means other work shared them (low figures).
+    print(f"load average (1 min) at end: {_load()}")
     if args.csv and records:
         _write_csv(args.csv, records)
         print(f"wrote {args.csv}")

@@ -174,6 +174,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self._steps = 0
         self.agents = self.possible_agents[:]
         self._features = self._build_features()
+        self._before = self.robot.dynamics.pre_step(sim, self.params)
         info = {
             k: float(v[0]) for k, v in self.robot.dynamics.reset_infos(sim, self.params).items()
         }
@@ -185,7 +186,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         ctrl = self._ctrl(actions)
         sim, dyn, p = self._sim, self.robot.dynamics, self.params
-        before = dyn.pre_step(sim, p)
+        before = self._before
         unstable = sim.step(ctrl)[0]
         features = self._build_features()
         # One reduction on the fast path; NaNs and overflow (or a MuJoCo reset) are "unstable".
@@ -215,6 +216,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         )
         if terminated or truncated:
             self.agents = []
+        else:
+            # Taken at the end of a step, as the vector env does (one rule for both views).
+            self._before = dyn.pre_step(sim, p)
         if self.render_mode == "human":
             self.render()
         return out
