@@ -1,51 +1,56 @@
-"""The main job. Until the ACPPO trainer lands, a demo of the env suite.
+"""The main job: train ACPPO on a Multi-Agent MuJoCo task.
 
-Builds HalfCheetah 6x1 (six agents, one joint each), steps it for one episode with random
-actions and prints the team return, the step rate and the agents' observation sizes.
+    python examples/train_acppo.py                      # ACPPO-PS, tuned preset, HalfCheetah 6x1
+    python examples/train_acppo.py --preset paper --algo acppo-d --env Ant --agent-conf 4x2
+    python examples/train_acppo.py --env matrix_game --total-steps 200000
+    python examples/train_acppo.py --resume runs/<run>   # continue an interrupted run
+    python examples/train_acppo.py --help               # every field, with its docstring
 
-    python examples/train_acppo.py [--scenario HalfCheetah] [--agent-conf 6x1] [--steps 1000]
+Outputs (config, metrics CSV, TensorBoard events, checkpoints, learning curve, evaluation) go to
+``runs/<env>__<algo>__<seed>__<time>/``.
 """
 
 from __future__ import annotations
 
 import argparse
-import time
+import json
+import sys
 
-import numpy as np
+import tyro
 
-from mamujoco_pz import parallel_env
+from acppo.config import ACPPOConfig, preset
+from acppo.trainer import Trainer
+
+# A budget that finishes in minutes on 2 cores (override with --total-steps).
+DEFAULT_TOTAL_STEPS = 1_000_000
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="HalfCheetah")
-    parser.add_argument("--agent-conf", default="6x1")
-    parser.add_argument("--steps", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
-
-    env = parallel_env(args.scenario, args.agent_conf, max_cycles=args.steps)
-    observations, _ = env.reset(seed=args.seed)
-    print(f"{env!r}: {len(env.possible_agents)} agents")
-    for agent in env.possible_agents:
-        print(
-            f"  {agent}: joints {env.partition[env.possible_agents.index(agent)]}, "
-            f"obs {env.observation_space(agent).shape}, action {env.action_space(agent).shape}"
+def main(argv: list[str] | None = None) -> dict:
+    argv = sys.argv[1:] if argv is None else argv
+    front = argparse.ArgumentParser(add_help=False)
+    front.add_argument("--preset", choices=["tuned", "paper"], default="tuned")
+    front.add_argument("--resume", metavar="RUN_DIR", default=None)
+    known, rest = front.parse_known_args(argv)
+    if known.resume:
+        trainer = Trainer.resume(known.resume)
+    else:
+        default = preset(known.preset, total_steps=DEFAULT_TOTAL_STEPS)
+        cfg = tyro.cli(
+            ACPPOConfig,
+            default=default,
+            args=rest,
+            prog="train_acppo.py",
+            description=f"{__doc__}\n--preset {{tuned,paper}} (default tuned) picks the defaults.",
         )
-    rng = np.random.default_rng(args.seed)
-    team_return, steps, start = 0.0, 0, time.perf_counter()
-    while env.agents:
-        actions = {
-            a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents
-        }
-        observations, rewards, terminations, truncations, infos = env.step(actions)
-        team_return += rewards[env.possible_agents[0]]
-        steps += 1
-    elapsed = time.perf_counter() - start
-    print(
-        f"episode of {steps} steps, team return {team_return:.2f}, {steps / elapsed:,.0f} steps/s"
-    )
-    env.close()
+        try:
+            cfg.validate()
+        except ValueError as err:
+            sys.exit(f"error: {err}")
+        trainer = Trainer(cfg)
+    print(f"run directory: {trainer.run_dir}")
+    result = trainer.train()
+    print(json.dumps(result, indent=2))
+    return result
 
 
 if __name__ == "__main__":

@@ -127,7 +127,7 @@ class ACPPO(nn.Module):
                 pred = self.advantage(batch.obs[idx], batch.actions[idx])
                 loss = (pred - batch.advantages[idx]).pow(2).mean()
                 self._step(self.advantage_opt, self.advantage, loss)
-        metrics["losses/advantage_loss"] = float(loss)
+        metrics["losses/advantage_loss"] = loss.item()
 
         # Lines 6-9: the change of each agent's advantage, and alpha over the policy subsets.
         with torch.no_grad():
@@ -165,8 +165,8 @@ class ACPPO(nn.Module):
             clipfrac = ((ratio - 1).abs() > cfg.clip_eps).float().mean()
         metrics.update(
             {
-                "losses/policy_loss": float(policy_loss),
-                "losses/entropy": float(-entropy_loss),
+                "losses/policy_loss": policy_loss.item(),
+                "losses/entropy": -entropy_loss.item(),
                 "losses/approx_kl": float(approx_kl),
                 "losses/clipfrac": float(clipfrac),
             }
@@ -181,7 +181,7 @@ class ACPPO(nn.Module):
             for idx in self._minibatches(len(batch.obs), generator):
                 loss = (self.critic(batch.obs[idx]) - targets[idx]).pow(2).mean()
                 self._step(self.critic_opt, self.critic, loss)
-        metrics["losses/value_loss"] = float(loss)
+        metrics["losses/value_loss"] = loss.item()
         metrics["charts/action_std"] = float(self.actor.std().mean())
         return metrics
 
