@@ -1,4 +1,4 @@
-"""The docs' task table is generated from the code, and the README's main job runs."""
+"""The docs' task table is generated from the code (the main job is tested in tests/acppo)."""
 
 from __future__ import annotations
 
@@ -25,15 +25,3 @@ def test_envs_doc_table_is_current():
         env=_env(),
     )
     assert result.returncode == 0, result.stderr
-
-
-def test_main_job_demo_runs():
-    result = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "train_acppo.py"), "--steps", "20"],
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
-    assert "episode of 20 steps, team return" in result.stdout
