@@ -43,10 +43,9 @@ def main(argv: list[str] | None = None) -> dict:
             description=f"{__doc__}\n--preset {{tuned,paper}} (default tuned) picks the defaults.",
         )
         try:
-            cfg.validate()
+            trainer = Trainer(cfg)  # validates the config and builds the env before any work
         except ValueError as err:
             sys.exit(f"error: {err}")
-        trainer = Trainer(cfg)
     print(f"run directory: {trainer.run_dir}")
     result = trainer.train()
     print(json.dumps(result, indent=2))

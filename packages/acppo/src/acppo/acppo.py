@@ -182,7 +182,7 @@ class ACPPO(nn.Module):
                 loss = (self.critic(batch.obs[idx]) - targets[idx]).pow(2).mean()
                 self._step(self.critic_opt, self.critic, loss)
         metrics["losses/value_loss"] = loss.item()
-        metrics["charts/action_std"] = float(self.actor.std().mean())
+        metrics["charts/action_std"] = self.actor.std().mean().item()
         return metrics
 
     def _minibatches(self, size: int, generator: torch.Generator):

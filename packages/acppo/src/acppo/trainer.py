@@ -140,12 +140,26 @@ class Trainer:
         if not path.exists():
             return
         with path.open() as f:
-            rows = list(csv.DictReader(f))
-        kept = [r for r in rows if int(r["iteration"]) <= self.iteration]
-        with path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else [])
+            reader = csv.DictReader(f)
+            rows, fieldnames = list(reader), reader.fieldnames
+        if not fieldnames:
+            path.unlink()
+            return
+        # A row cut short by a kill mid-write has missing (None) fields: it is dropped too.
+        kept = [
+            r
+            for r in rows
+            if None not in r.values()
+            and None not in r
+            and r["iteration"].isdigit()
+            and int(r["iteration"]) <= self.iteration
+        ]
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fieldnames)
             writer.writeheader()
             writer.writerows(kept)
+        os.replace(tmp, path)
 
     # -- the loop -------------------------------------------------------------------------------
 
@@ -201,9 +215,20 @@ class Trainer:
         )
         return batch, finished
 
-    def train(self) -> dict[str, Any]:
-        """Run the remaining iterations; returns the final evaluation."""
+    def train(self, max_iterations: int | None = None) -> dict[str, Any]:
+        """Run the remaining iterations; returns the final evaluation.
+
+        ``max_iterations`` (counted from the start of the run, not of this call) stops the run
+        early after that iteration: a checkpoint is written there, no evaluation or plot is made,
+        and ``{"iteration": ..., "complete": False}`` is returned; ``Trainer.resume`` continues
+        it exactly as if it had never stopped.
+        """
         cfg = self.cfg
+        stop = self.num_iterations
+        if max_iterations is not None:
+            if isinstance(max_iterations, bool) or not isinstance(max_iterations, int):
+                raise ValueError(f"max_iterations must be an int, got {max_iterations!r}")
+            stop = min(stop, max_iterations)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         config = dataclasses.asdict(cfg)
         (self.run_dir / "config.json").write_text(json.dumps(config, indent=2))
@@ -213,7 +238,7 @@ class Trainer:
         logger = MetricsLogger(self.run_dir)
         progress = _progress(cfg, self.num_iterations, self.iteration)
         start, start_step = time.perf_counter(), self.global_step
-        while self.iteration < self.num_iterations:
+        while self.iteration < stop:
             batch, finished = self.collect()
             if cfg.agent_order == "random":
                 order = torch.as_tensor(self.order_rng.permutation(self.n_agents))
@@ -222,9 +247,14 @@ class Trainer:
             try:
                 metrics = self.model.update(batch, order, self.generator)
             except FloatingPointError as err:
+                ckpt = self.run_dir / "checkpoint.pt"
+                last = (
+                    f"the last good checkpoint is {ckpt}"
+                    if ckpt.exists()
+                    else f"no checkpoint has been written yet in {self.run_dir}"
+                )
                 raise FloatingPointError(
-                    f"{err} at iteration {self.iteration + 1}; the last good checkpoint is "
-                    f"{self.run_dir / 'checkpoint.pt'}"
+                    f"{err} at iteration {self.iteration + 1}; {last}"
                 ) from err
             self.iteration += 1
             self.global_step += self.batch_size
@@ -248,11 +278,13 @@ class Trainer:
                 progress.set_postfix(
                     SPS=f"{metrics['charts/SPS']:.0f}", ret=f"{metrics['charts/recent_return']:.1f}"
                 )
-            if self.iteration % cfg.checkpoint_every == 0 or self.iteration == self.num_iterations:
+            if self.iteration % cfg.checkpoint_every == 0 or self.iteration == stop:
                 self.checkpoint()
         if progress is not None:
             progress.close()
         logger.close()
+        if self.iteration < self.num_iterations:
+            return {"iteration": self.iteration, "complete": False}
         result = self.evaluate(cfg.eval_episodes)
         (self.run_dir / "eval.json").write_text(json.dumps(result, indent=2))
         plot_learning_curve(self.run_dir)

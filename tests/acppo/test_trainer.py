@@ -1,0 +1,497 @@
+"""Fast tests of the ACPPO trainer and of its job script ``examples/train_acppo.py``.
+
+Budgets are tiny (2 envs x 20 steps, 2 policy epochs, one hidden layer of 16): the point is the
+plumbing - exact resume (in process and after a SIGKILL), outputs of every variant on every kind
+of task, the CLI's error handling, config validation and presets, and the non-finite-loss guard.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("mujoco")
+
+from acppo.config import ACPPOConfig, preset  # noqa: E402
+from acppo.trainer import TIMING_KEYS, Trainer  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:Converting a tensor with requires_grad=True to a scalar:UserWarning"
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "examples" / "train_acppo.py"
+PYTHONPATH = os.pathsep.join(
+    [str(ROOT / "packages" / "mamujoco_pz" / "src"), str(ROOT / "packages" / "acppo" / "src")]
+)
+CLEANRL_KEYS = (
+    "charts/episodic_return",
+    "charts/SPS",
+    "losses/policy_loss",
+    "losses/value_loss",
+)
+# Episode statistics are NaN in an iteration in which no episode ended; everything else is finite.
+MAY_BE_NAN = ("charts/episodic_return", "charts/recent_return")
+TASKS = {
+    "matrix_game": ("matrix_game", None),
+    "HalfCheetah-6x1": ("HalfCheetah", "6x1"),
+    "Humanoid-17x1": ("Humanoid", "17x1"),
+    "ManyAgentSwimmer-10x2": ("ManyAgentSwimmer", "10x2"),
+}
+ALGOS = ("acppo-ps", "acppo-d", "acppo-ha")
+BATCH = 2 * 20
+
+
+def tiny(iterations: int, **overrides) -> ACPPOConfig:
+    """A config whose run is ``iterations`` iterations of 2 envs x 20 steps (episodes of 30)."""
+    fields = dict(
+        env="HalfCheetah",
+        agent_conf="6x1",
+        total_steps=iterations * BATCH,
+        num_envs=2,
+        num_threads=1,
+        rollout_length=20,
+        ppo_epochs=2,
+        critic_epochs=1,
+        num_minibatches=2,
+        hidden_sizes=(16,),
+        max_cycles=30,
+        eval_episodes=2,
+        checkpoint_every=1,
+        progress=False,
+    )
+    fields.update(overrides)
+    return ACPPOConfig(**fields)
+
+
+def read_metrics(run_dir: Path) -> list[dict[str, str]]:
+    with (run_dir / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def reproducible(rows: list[dict[str, str]]) -> list[dict[str, str]]:
+    """The rows without the wall-time columns (compared as the exact strings written)."""
+    return [{k: v for k, v in row.items() if k not in TIMING_KEYS} for row in rows]
+
+
+def assert_same_state(a: dict, b: dict, what: str) -> None:
+    """Nested state dicts with bit-identical tensors and equal everything else."""
+    assert type(a) is type(b), what
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), what
+        for key in a:
+            assert_same_state(a[key], b[key], f"{what}.{key}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), what
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same_state(x, y, f"{what}[{i}]")
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), what
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b, err_msg=what)
+    else:
+        assert a == b, what
+
+
+def run_script(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": PYTHONPATH, "MUJOCO_GL": "egl"}
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=timeout,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# 1. resume equivalence (in process)
+
+
+@pytest.mark.parametrize("algo", ["acppo-ps", "acppo-ha"])
+def test_resume_equals_uninterrupted_run(tmp_path, algo):
+    # 4 iterations of 40 steps with episodes of 30: the stop after iteration 2 (step 40 of each
+    # env) falls mid-episode, so the env state, last observation, RNGs, optimisers, value
+    # normaliser and target network must all come back from the checkpoint.
+    cfg = tiny(4, algo=algo, seed=3)
+    full = Trainer(cfg, tmp_path / "full")
+    full_eval = full.train()
+
+    part_dir = tmp_path / "part"
+    partial = Trainer(cfg, part_dir).train(max_iterations=2)
+    assert partial == {"iteration": 2, "complete": False}
+    assert [r["iteration"] for r in read_metrics(part_dir)] == ["1", "2"]
+    assert torch.load(part_dir / "checkpoint.pt", weights_only=False)["iteration"] == 2
+    assert not (part_dir / "eval.json").exists()
+
+    resumed = Trainer.resume(part_dir)
+    assert (resumed.iteration, resumed.global_step) == (2, 2 * BATCH)
+    resumed_eval = resumed.train()
+
+    full_rows, resumed_rows = read_metrics(tmp_path / "full"), read_metrics(part_dir)
+    assert len(full_rows) == 4
+    assert reproducible(resumed_rows) == reproducible(full_rows)
+    assert resumed_eval == full_eval
+    assert_same_state(resumed.model.state_dict(), full.model.state_dict(), "model")
+    assert_same_state(resumed.model.optimizer_state(), full.model.optimizer_state(), "optim")
+    # Sanity: the comparison can fail - another seed gives other metrics.
+    other = Trainer(dataclasses.replace(cfg, seed=4), tmp_path / "other")
+    other.train(max_iterations=1)
+    assert reproducible(read_metrics(tmp_path / "other"))[0] != reproducible(full_rows)[0]
+
+
+def test_early_stop_checkpoints_between_checkpoint_intervals(tmp_path):
+    partial = Trainer(tiny(4, checkpoint_every=10), tmp_path).train(max_iterations=3)
+    assert partial == {"iteration": 3, "complete": False}
+    assert torch.load(tmp_path / "checkpoint.pt", weights_only=False)["iteration"] == 3
+    Trainer.resume(tmp_path).train()
+    assert [r["iteration"] for r in read_metrics(tmp_path)] == ["1", "2", "3", "4"]
+    with pytest.raises(ValueError, match="max_iterations"):
+        Trainer(tiny(1), tmp_path / "bad").train(max_iterations=1.5)
+
+
+def test_resume_of_a_finished_run_only_evaluates(tmp_path):
+    trainer = Trainer(tiny(2), tmp_path)
+    first = trainer.train()
+    rows = read_metrics(tmp_path)
+    again = Trainer.resume(tmp_path)
+    assert again.iteration == 2
+    assert again.train() == first
+    assert read_metrics(tmp_path) == rows
+
+
+def test_resume_needs_config_and_checkpoint(tmp_path):
+    with pytest.raises(FileNotFoundError, match="checkpoint.pt"):
+        Trainer.resume(tmp_path)
+
+
+# --------------------------------------------------------------------------------------------
+# 2. SIGKILL recovery of the job script
+
+
+def _count_rows(path: Path) -> int:
+    try:
+        return max(0, len(path.read_text().splitlines()) - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def test_sigkill_then_resume_equals_uninterrupted_run(tmp_path):
+    run_dir = tmp_path / "killed"
+    iterations = 25
+    args = [
+        "--env", "HalfCheetah", "--agent-conf", "6x1", "--algo", "acppo-ps", "--seed", "5",
+        "--total-steps", str(iterations * BATCH), "--num-envs", "2", "--num-threads", "1",
+        "--rollout-length", "20", "--ppo-epochs", "2", "--critic-epochs", "1",
+        "--num-minibatches", "2", "--hidden-sizes", "16", "--max-cycles", "30",
+        "--eval-episodes", "2", "--checkpoint-every", "1", "--no-progress",
+        "--run-dir", str(run_dir),
+    ]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": PYTHONPATH, "MUJOCO_GL": "egl"}
+    proc = subprocess.Popen(
+        [sys.executable, str(SCRIPT), *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=ROOT,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not (
+            (run_dir / "checkpoint.pt").exists() and _count_rows(run_dir / "metrics.csv") >= 2
+        ):
+            assert proc.poll() is None, f"the run ended before the kill: {proc.stderr.read()}"
+            assert time.monotonic() < deadline, "no checkpoint and 2 metrics rows within 60 s"
+            time.sleep(0.005)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+    killed_at = torch.load(run_dir / "checkpoint.pt", weights_only=False)["iteration"]
+    assert 1 <= killed_at < iterations
+    assert not (run_dir / "eval.json").exists()
+
+    # Torn writes a kill can leave behind: a half-written temp checkpoint and a metrics row cut
+    # off mid-line. Neither may break the resume or leak into the final metrics.
+    (run_dir / "checkpoint.pt.tmp").write_bytes(b"\x80\x02 torn pickle")
+    with (run_dir / "metrics.csv").open("a", newline="") as f:
+        f.write("0.5,1.2,0.0,-0.01")
+
+    resumed = run_script("--resume", str(run_dir))
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"run directory: {run_dir}" in resumed.stdout
+
+    # The same config, uninterrupted, in process (the config the script recorded).
+    fields = json.loads((run_dir / "config.json").read_text())
+    fields["hidden_sizes"] = tuple(fields["hidden_sizes"])
+    reference = Trainer(ACPPOConfig(**fields), tmp_path / "reference")
+    reference_eval = reference.train()
+
+    rows = read_metrics(run_dir)
+    assert [int(r["iteration"]) for r in rows] == list(range(1, iterations + 1))
+    assert reproducible(rows) == reproducible(read_metrics(tmp_path / "reference"))
+    assert json.loads((run_dir / "eval.json").read_text()) == reference_eval
+    final = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    assert final["iteration"] == iterations
+    assert_same_state(final["model"], reference.model.state_dict(), "model")
+
+
+def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
+    # A write that dies half-way (as under SIGKILL) leaves the previous checkpoint intact.
+    trainer = Trainer(tiny(3), tmp_path)
+    real_save = torch.save
+    calls = []
+
+    def dying_save(obj, f, *args, **kwargs):
+        calls.append(f)
+        if len(calls) == 2:
+            Path(f).write_bytes(b"\x80\x02 half a pickle")
+            raise KeyboardInterrupt("killed mid-write")
+        return real_save(obj, f, *args, **kwargs)
+
+    monkeypatch.setattr(torch, "save", dying_save)
+    with pytest.raises(KeyboardInterrupt):
+        trainer.train()
+    monkeypatch.setattr(torch, "save", real_save)
+    assert Path(calls[1]) != tmp_path / "checkpoint.pt"
+    assert torch.load(tmp_path / "checkpoint.pt", weights_only=False)["iteration"] == 1
+    resumed = Trainer.resume(tmp_path)
+    assert resumed.iteration == 1
+    resumed.train()
+    assert [r["iteration"] for r in read_metrics(tmp_path)] == ["1", "2", "3"]
+
+
+# --------------------------------------------------------------------------------------------
+# 3. smoke: every variant on every kind of task
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+@pytest.mark.parametrize("algo", ALGOS)
+def test_smoke_outputs(tmp_path, task, algo):
+    env, agent_conf = TASKS[task]
+    cfg = tiny(2, env=env, agent_conf=agent_conf, algo=algo)
+    result = Trainer(cfg, tmp_path).train()
+
+    for name in ("config.json", "metrics.csv", "checkpoint.pt", "eval.json", "learning_curve.png"):
+        assert (tmp_path / name).is_file(), name
+        assert (tmp_path / name).stat().st_size > 0, name
+    recorded = json.loads((tmp_path / "config.json").read_text())
+    assert recorded == json.loads(json.dumps(dataclasses.asdict(cfg)))
+    assert json.loads((tmp_path / "eval.json").read_text()) == result
+    assert result["episodes"] == 2 and math.isfinite(result["mean_return"])
+    assert (tmp_path / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    rows = read_metrics(tmp_path)
+    assert [(r["iteration"], r["global_step"]) for r in rows] == [("1", "40"), ("2", "80")]
+    for key in CLEANRL_KEYS:
+        assert key in rows[0], key
+    for row in rows:
+        for key, value in row.items():
+            if key not in MAY_BE_NAN:
+                assert math.isfinite(float(value)), (key, value)
+    # 80 steps per env with episodes of at most 30 steps: some episode ended by iteration 2.
+    assert math.isfinite(float(rows[-1]["charts/episodic_return"]))
+    assert float(rows[-1]["charts/SPS"]) > 0
+    assert torch.load(tmp_path / "checkpoint.pt", weights_only=False)["iteration"] == 2
+
+
+# --------------------------------------------------------------------------------------------
+# 4. the job script
+
+
+def test_script_tiny_run_prints_run_dir_and_evaluation(tmp_path):
+    run_dir = tmp_path / "run"
+    out = run_script(
+        "--env", "matrix_game", "--total-steps", "80", "--num-envs", "2", "--rollout-length",
+        "20", "--ppo-epochs", "2", "--critic-epochs", "1", "--num-minibatches", "1",
+        "--hidden-sizes", "16", "--eval-episodes", "2", "--no-progress", "--run-dir",
+        str(run_dir),
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    head, _, rest = out.stdout.partition("{")
+    assert f"run directory: {run_dir}" in head
+    printed = json.loads("{" + rest)
+    assert printed == json.loads((run_dir / "eval.json").read_text())
+    assert printed["episodes"] == 2 and math.isfinite(printed["mean_return"])
+    assert len(read_metrics(run_dir)) == 2
+
+
+def test_script_help_mentions_algo():
+    out = run_script("--help")
+    assert out.returncode == 0, out.stderr
+    assert "--algo" in out.stdout
+    assert "acppo-ha" in out.stdout
+    assert "--resume" in out.stdout or "--preset" in out.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["--ppo-epochs", "0"], "ppo_epochs"),
+        (["--algo", "nope"], "algo"),
+        (["--total-steps", "10"], "total_steps"),
+        (["--env", "NoSuchRobot"], "NoSuchRobot"),
+    ],
+)
+def test_script_rejects_bad_values(tmp_path, args, field):
+    run_dir = tmp_path / "run"
+    out = run_script(*args, "--no-progress", "--run-dir", str(run_dir))
+    assert out.returncode != 0
+    text = out.stdout + out.stderr
+    assert field in text or field.replace("_", "-") in text, text
+    # Rejected before any training: nothing was written.
+    assert not run_dir.exists()
+    if field == "NoSuchRobot":
+        assert "valid scenarios" in text and "HalfCheetah" in text, text
+        assert "run directory" not in out.stdout
+
+
+# --------------------------------------------------------------------------------------------
+# 5. config validation and presets
+
+
+@pytest.mark.parametrize(
+    ("overrides", "field"),
+    [
+        ({"actor_lr": 0.0}, "actor_lr"),
+        ({"actor_lr": -1e-4}, "actor_lr"),
+        ({"critic_lr": 0.0}, "critic_lr"),
+        ({"critic_lr": math.nan}, "critic_lr"),
+        ({"ppo_epochs": 0}, "ppo_epochs"),
+        ({"ppo_epochs": -3}, "ppo_epochs"),
+        ({"critic_epochs": 0}, "critic_epochs"),
+        ({"gamma": 1.01}, "gamma"),
+        ({"gamma": -0.1}, "gamma"),
+        ({"alpha_eps": 1.0}, "alpha_eps"),
+        ({"alpha_eps": 1.5}, "alpha_eps"),
+        ({"total_steps": 4 * 1000 - 1}, "total_steps"),
+        ({"num_minibatches": 4 * 1000 + 1, "total_steps": 10**6}, "num_minibatches"),
+        ({"num_envs": 0}, "num_envs"),
+        ({"rollout_length": 0}, "rollout_length"),
+    ],
+)
+def test_invalid_config_raises_naming_the_field(overrides, field):
+    cfg = preset("paper", **overrides)
+    with pytest.raises(ValueError, match=field):
+        cfg.validate()
+    with pytest.raises(ValueError, match=field):
+        Trainer(cfg)
+
+
+def test_valid_configs_pass():
+    for name in ("paper", "tuned"):
+        cfg = preset(name)
+        assert cfg.validate() is cfg
+    # Boundaries that are allowed: gamma 1, one batch of budget, one sample per mini-batch.
+    preset("paper", gamma=1.0, total_steps=4000, num_minibatches=4000).validate()
+
+
+def test_paper_preset_values():
+    cfg = preset("paper")
+    expected = dict(
+        actor_lr=5e-6,
+        critic_lr=5e-3,
+        ppo_epochs=50,
+        clip_eps=0.2,
+        entropy_coef=0.01,
+        max_grad_norm=10.0,
+        num_minibatches=1,
+        num_envs=4,
+        rollout_length=1000,
+        optimizer="rmsprop",
+        hidden_sizes=(64,),
+        activation="relu",
+        std_x_coef=1.0,
+        std_y_coef=0.5,
+        gamma=0.99,
+    )
+    assert {k: getattr(cfg, k) for k in expected} == expected
+
+
+def test_tuned_preset_values_and_overrides():
+    paper, tuned = preset("paper"), preset("tuned")
+    expected = dict(
+        actor_lr=5e-4,
+        critic_lr=5e-3,
+        ppo_epochs=10,
+        critic_epochs=5,
+        num_minibatches=4,
+        num_envs=8,
+        rollout_length=250,
+        activation="tanh",
+    )
+    assert {k: getattr(tuned, k) for k in expected} == expected
+    # Everything else is the paper's.
+    others = [f.name for f in dataclasses.fields(ACPPOConfig) if f.name not in expected]
+    assert {k: getattr(tuned, k) for k in others} == {k: getattr(paper, k) for k in others}
+    # Overrides return a copy and leave the preset alone.
+    custom = preset("tuned", seed=7, algo="acppo-d")
+    assert (custom.seed, custom.algo) == (7, "acppo-d")
+    assert (custom.threshold, custom.shared) == ("hard", True)
+    assert preset("tuned").seed == 1
+    assert preset("paper", algo="acppo-ha").shared is False
+    with pytest.raises(ValueError, match="unknown preset"):
+        preset("nope")
+
+
+# --------------------------------------------------------------------------------------------
+# 6. non-finite loss
+
+
+def test_nan_loss_stops_with_iteration_and_checkpoint(tmp_path):
+    trainer = Trainer(tiny(5), tmp_path)
+    step = trainer.env.step
+
+    def poisoned_step(actions):
+        obs, rewards, terminated, truncated, infos = step(actions)
+        if trainer.iteration == 2:  # collecting iteration 3
+            rewards = np.full_like(rewards, np.nan)
+        return obs, rewards, terminated, truncated, infos
+
+    trainer.env.step = poisoned_step
+    with pytest.raises(FloatingPointError, match="iteration 3") as info:
+        trainer.train()
+    message = str(info.value)
+    assert "non-finite loss" in message
+    assert str(tmp_path / "checkpoint.pt") in message
+    assert len(read_metrics(tmp_path)) == 2
+    assert not (tmp_path / "eval.json").exists()
+
+    # The last good checkpoint loads, and the run resumes from it (with the healthy env).
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert state["iteration"] == 2
+    assert all(torch.isfinite(v).all() for v in state["model"].values() if v.is_floating_point())
+    resumed = Trainer.resume(tmp_path)
+    assert resumed.iteration == 2
+    assert math.isfinite(resumed.train()["mean_return"])
+    assert len(read_metrics(tmp_path)) == 5
+
+
+def test_nan_loss_before_any_checkpoint_says_so(tmp_path):
+    trainer = Trainer(tiny(4, checkpoint_every=3), tmp_path)
+    step = trainer.env.step
+
+    def poisoned_step(actions):
+        obs, rewards, terminated, truncated, infos = step(actions)
+        return obs, np.full_like(rewards, np.nan), terminated, truncated, infos
+
+    trainer.env.step = poisoned_step
+    with pytest.raises(FloatingPointError, match="iteration 1.*no checkpoint"):
+        trainer.train()
+    assert not (tmp_path / "checkpoint.pt").exists()
