@@ -16,6 +16,12 @@ between the largest and the smallest agent count. Target: the ratio is within 1.
     PYTHONPATH=packages/mamujoco_pz/src:packages/acppo/src python benchmarks/train_throughput.py
     ... --quick              # smoke run: small batches, few epochs (figures not comparable)
     ... --csv out.csv        # also write every row as CSV
+    ... --torch-threads 1    # torch on one thread (the physics still uses num_threads = 2)
+
+With the default torch thread count (one per core), every network op of the update is split
+over both cores; while other processes use the cores, this can make the update about 10x slower
+than ``--torch-threads 1`` (the physics threads are not affected). Compare the two when reading
+the figures.
 
 Timings are printed, never asserted: a busy machine changes the numbers, not the exit code. The
 1-minute load average is printed at the start and the end; a load well above the benchmark's own
@@ -224,7 +230,15 @@ def main(argv: list[str] | None = None) -> None:
         default=50,
         help="PPO epochs of the section-2 updates (default 50, the paper's)",
     )
+    parser.add_argument(
+        "--torch-threads",
+        type=int,
+        default=0,
+        help="torch.set_num_threads for the networks (default 0: torch's default, one per core)",
+    )
     args = parser.parse_args(argv)
+    if args.torch_threads > 0:
+        torch.set_num_threads(args.torch_threads)
 
     if args.quick:
         train_kw = dict(num_envs=2, rollout_length=200, ppo_epochs=5, iterations=2)

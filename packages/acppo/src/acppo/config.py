@@ -42,6 +42,9 @@ class ACPPOConfig:
     """Rollout envs (paper: 4 rollout threads)."""
     num_threads: int = 2
     """Threads stepping the physics (mamujoco_pz tasks)."""
+    torch_threads: int = 1
+    """PyTorch intra-op threads. The networks are tiny: one thread is an order of magnitude
+    faster than two on a 2-core machine that also steps the physics."""
     rollout_length: int = 1000
     """Steps per env per iteration (paper: episode length 1000; batch = num_envs x this)."""
     gamma: float = 0.99
@@ -101,6 +104,7 @@ class ACPPOConfig:
             "total_steps",
             "num_envs",
             "num_threads",
+            "torch_threads",
             "rollout_length",
             "ppo_epochs",
             "critic_epochs",
@@ -167,11 +171,29 @@ PRESETS: dict[str, ACPPOConfig] = {
 }
 
 
+TASK_DEFAULTS: dict[str, dict[str, object]] = {
+    # One-step episodes: the cost of a rollout is per step of the vector env, not per env, so
+    # many envs x few steps gives the same batch (2000 samples, as 8 x 250) about twice as fast.
+    # Batch size, iteration count and every learning hyper-parameter are unchanged.
+    "matrix_game": {"num_envs": 100, "rollout_length": 20},
+}
+"""Per-task defaults of the ``tuned`` preset, keyed by ``env``; explicit overrides win. The
+``paper`` preset stays exactly Tables 1-2 and ignores this table."""
+
+
 def preset(name: str, **overrides: object) -> ACPPOConfig:
-    """A copy of preset ``name`` ("paper" or "tuned") with fields overridden."""
+    """A copy of preset ``name`` ("paper" or "tuned") with fields overridden.
+
+    For ``tuned``, the entries of :data:`TASK_DEFAULTS` for the requested ``env`` (the override,
+    else the preset's) are applied first, then ``overrides``.
+    """
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; available: {sorted(PRESETS)}")
-    return dataclasses.replace(PRESETS[name], **overrides)
+    base = PRESETS[name]
+    if name == "tuned":
+        env = overrides.get("env", base.env)
+        overrides = {**TASK_DEFAULTS.get(str(env), {}), **overrides}
+    return dataclasses.replace(base, **overrides)
 
 
-__all__ = ["PRESETS", "ACPPOConfig", "Algo", "preset", "field"]
+__all__ = ["PRESETS", "TASK_DEFAULTS", "ACPPOConfig", "Algo", "preset", "field"]

@@ -77,6 +77,7 @@ class Trainer:
         env = self.env
         self.n_agents = len(env.possible_agents)
         self.obs_dim, self.act_dim = max(env.obs_dims), max(env.act_dims)
+        torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         self.model = ACPPO(
             cfg, self.n_agents, self.obs_dim, self.act_dim, torch.as_tensor(env.act_mask)
