@@ -562,6 +562,40 @@ def _load() -> str:
     return f"{os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "unknown"
 
 
+def _busy_seconds() -> float | None:
+    """CPU seconds the whole machine has spent busy since boot (Linux), or None."""
+    try:
+        with open("/proc/stat") as f:
+            ticks = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    idle = ticks[3] + ticks[4]  # idle + iowait
+    return (sum(ticks[:8]) - idle) / os.sysconf("SC_CLK_TCK")  # user .. steal
+
+
+class OtherLoad:
+    """How many cores other processes kept busy on average since ``start()``: the machine's busy
+    time minus this process's CPU time, over the wall time. A shared machine makes the figures
+    low, the T = 2 ones above all, so each section reports it."""
+
+    def start(self) -> None:
+        self._t = (time.perf_counter(), _busy_seconds(), self._own())
+
+    @staticmethod
+    def _own() -> float:
+        t = os.times()
+        return t.user + t.system
+
+    def report(self) -> str:
+        wall0, busy0, own0 = self._t
+        busy = _busy_seconds()
+        if busy is None or busy0 is None:
+            return "other processes' CPU use: unknown"
+        wall = time.perf_counter() - wall0
+        others = max(0.0, (busy - busy0) - (self._own() - own0)) / wall
+        return f"other processes kept {others:.2f} cores busy on average meanwhile"
+
+
 def _fmt(value: float | None, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
@@ -715,6 +749,7 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     print(header())
     print(f"load average (1 min) at start: {_load()}")
+    other = OtherLoad()
     records: list[dict[str, Any]] = []
     skipped: list[str] = []
     if not args.vector:
@@ -722,27 +757,29 @@ def main(argv: Sequence[str] | None = None) -> None:
             f"{steps} steps per round, median of {rounds} interleaved rounds, "
             f"{warmup} warm-up steps\n"
         )
+        other.start()
         single, skip = run_single(tasks, steps, rounds, warmup)
         records += single
         skipped += skip
         print_single(single)
+        print(f"(single-env section: {other.report()})")
     if not args.no_vector:
         print(
             f"\nVector section: {budget:g} s per cell in {vrounds} interleaved round(s), median;"
             " random actions, pre-generated\n"
         )
+        other.start()
         vector, skip = run_vector(tasks, copies, ss_copies, budget, vrounds)
         records += vector
         skipped += skip
         print_vector(vector, tasks)
+        print(f"(vector section: {other.report()})")
         if plot_path is not None and vector:
             machine = header().splitlines()[0].removeprefix("machine: ")
             plot(vector, plot_path, f"{machine}; random actions, {budget:g} s per point")
             print(f"wrote {plot_path}")
     for line in skipped:
         print(f"n/a: {line}")
-    # This run keeps up to 2 cores busy itself; more means other work shared them (low figures).
-    print(f"load average (1 min) at end: {_load()}")
     if args.csv and records:
         _write_csv(args.csv, records)
         print(f"wrote {args.csv}")

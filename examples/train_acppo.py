@@ -30,11 +30,14 @@ def main(argv: list[str] | None = None) -> dict:
     front = argparse.ArgumentParser(add_help=False)
     front.add_argument("--preset", choices=["tuned", "paper"], default="tuned")
     front.add_argument("--resume", metavar="RUN_DIR", default=None)
+    # Read --env here too: the tuned preset has per-task defaults (acppo.config.TASK_DEFAULTS).
+    front.add_argument("--env", default=None)
     known, rest = front.parse_known_args(argv)
     if known.resume:
         trainer = Trainer.resume(known.resume)
     else:
-        default = preset(known.preset, total_steps=DEFAULT_TOTAL_STEPS)
+        task = {} if known.env is None else {"env": known.env}
+        default = preset(known.preset, total_steps=DEFAULT_TOTAL_STEPS, **task)
         cfg = tyro.cli(
             ACPPOConfig,
             default=default,

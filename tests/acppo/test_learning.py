@@ -35,9 +35,13 @@ preset at 100k steps: initial -0.19 / -0.24 / -0.34, after training 1296 / 1168 
 1 / 2 / 3); 300 is under half the worst of those gains."""
 
 MATRIX_XFAIL = (
-    "measured (tuned preset, 200k steps): greedy returns far below 2.7 for every seed; "
-    "see the module docstring of this file and the trainer report"
+    "target not reached: tuned preset + TASK_DEFAULTS['matrix_game'], 200k steps, greedy return "
+    "of seeds 1-5: ACPPO-PS 1.25 / 2.80 / 1.55 / 2.80 / 1.44 (2 of 5), ACPPO-D 1.33 / 2.80 / "
+    "1.40 / 1.70 / 1.36 (1 of 5). No run fell to the decoy: both means climb the diagonal "
+    "together (~0.6-0.9 at 200k) but too slowly; the plain tuned values (lr 5e-4, batch 2000) "
+    "gave -0.01 to 0.50 for every seed of PS and D"
 )
+"""Measured on 2 shared cores on 2026-12-13; remove the xfail once the target is met."""
 
 
 def _train(tmp_path, **overrides) -> tuple[float, float]:

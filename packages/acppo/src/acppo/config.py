@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 Algo = Literal["acppo-ps", "acppo-d", "acppo-ha"]
@@ -172,10 +172,25 @@ PRESETS: dict[str, ACPPOConfig] = {
 
 
 TASK_DEFAULTS: dict[str, dict[str, object]] = {
-    # One-step episodes: the cost of a rollout is per step of the vector env, not per env, so
-    # many envs x few steps gives the same batch (2000 samples, as 8 x 250) about twice as fast.
-    # Batch size, iteration count and every learning hyper-parameter are unchanged.
-    "matrix_game": {"num_envs": 100, "rollout_length": 20},
+    # The matrix game (one-step bandit, reward only on the strip |x - y| < 0.01, x, y > 0).
+    # Measured: with the plain tuned values the means stall at ~0.2 (greedy ~0.5 after 200k).
+    # The mean can move only ~clip_eps * std per iteration (PPO ratio), and strip hits pull it
+    # up only once std is small, so: many iterations (50 envs x 10 steps = 500 per batch, 400
+    # iterations in 200k; one-step episodes, so rollout length is free), 5 epochs on 1
+    # mini-batch to keep the update short, a small std from the start (std_y_coef 0.04: std
+    # 0.03, at most 0.04; hits are then ~20% of samples) and no entropy bonus (it only holds
+    # std up), actor lr 1e-3 (measured on seed 4: 5e-4 climbs too slowly, greedy 1.59 at 200k;
+    # 3e-3 with std_y_coef 0.05 collapsed std to 0.002 and stalled at 0.26; 1e-2 is erratic).
+    # Even so the climb is marginal at 200k: see tests/acppo/test_learning.py.
+    "matrix_game": {
+        "num_envs": 50,
+        "rollout_length": 10,
+        "ppo_epochs": 5,
+        "num_minibatches": 1,
+        "actor_lr": 1e-3,
+        "std_y_coef": 0.04,
+        "entropy_coef": 0.0,
+    },
 }
 """Per-task defaults of the ``tuned`` preset, keyed by ``env``; explicit overrides win. The
 ``paper`` preset stays exactly Tables 1-2 and ignores this table."""
@@ -196,4 +211,4 @@ def preset(name: str, **overrides: object) -> ACPPOConfig:
     return dataclasses.replace(base, **overrides)
 
 
-__all__ = ["PRESETS", "TASK_DEFAULTS", "ACPPOConfig", "Algo", "preset", "field"]
+__all__ = ["PRESETS", "TASK_DEFAULTS", "ACPPOConfig", "Algo", "preset"]
