@@ -273,10 +273,10 @@ class ParallelEnvVectorAdapter:
 
         self.obs_dims = [self.observation_spaces[a].shape[0] for a in self.possible_agents]
         self.act_dims = [self.action_spaces[a].shape[0] for a in self.possible_agents]
-        n, d_obs, d_act = len(self.possible_agents), max(self.obs_dims), max(self.act_dims)
-        self.obs_mask = np.arange(d_obs)[None, :] < np.array(self.obs_dims)[:, None]
+        n, d_obs = len(self.possible_agents), max(self.obs_dims)
+        self.obs_mask = padding_mask(self.obs_dims)
         """``[n_agents, max_obs_dim]``: which entries of a padded observation are real."""
-        self.act_mask = np.arange(d_act)[None, :] < np.array(self.act_dims)[:, None]
+        self.act_mask = padding_mask(self.act_dims)
         """``[n_agents, max_act_dim]``: which entries of a padded action are used."""
         self._padded_obs_index = np.flatnonzero(self.obs_mask.reshape(-1))
         self._obs_shape = (n, d_obs)
@@ -445,51 +445,69 @@ class ParallelEnvVectorAdapter:
         return out
 
     def _actions(self, actions: Mapping[str, Any] | np.ndarray) -> dict[str, np.ndarray]:
-        """Validate a batch of actions (as :class:`MaMuJoCoVectorEnv`): ``{agent: [N, dim]}``."""
-        n, agents = self.num_envs, self.possible_agents
-        if isinstance(actions, Mapping):
-            missing = [a for a in agents if a not in actions]
-            unknown = [a for a in actions if a not in agents]
-            if missing or unknown:
-                raise ValueError(
-                    f"actions must have one entry per agent {agents}; "
-                    f"missing: {missing}, unknown: {unknown}"
-                )
-            out = {}
-            for agent, dim in zip(agents, self.act_dims):
-                a = np.asarray(actions[agent])
-                if a.dtype.kind not in "fiu":
-                    raise ValueError(
-                        f"actions of {agent} must be real numbers, got dtype {a.dtype}"
-                    )
-                if a.shape != (n, dim):
-                    raise ValueError(
-                        f"actions of {agent} must have shape (num_envs, act_dim) = ({n}, {dim}), "
-                        f"got {a.shape}"
-                    )
-                out[agent] = a
-        else:
-            a = np.asarray(actions)
-            shape = (n, len(agents), max(self.act_dims))
-            if a.dtype.kind not in "fiu" or a.shape != shape:
-                raise ValueError(
-                    "actions must be a dict {agent: [num_envs, act_dim]} or an array of shape "
-                    f"(num_envs, n_agents, max_act_dim) = {shape}, got {a.dtype} {a.shape}"
-                )
-            out = {
-                agent: a[:, j, :dim] for j, (agent, dim) in enumerate(zip(agents, self.act_dims))
-            }
-        finite = np.ones(n, dtype=bool)
-        for a in out.values():
-            if a.dtype.kind == "f":
-                finite &= np.isfinite(a).all(axis=1)
-        if not finite.all():
-            rows = np.flatnonzero(~finite)
-            raise ValueError(f"actions contain NaN or inf (copies {rows.tolist()[:10]})")
-        return out
+        return split_actions(actions, self.possible_agents, self.act_dims, self.num_envs)
 
     def __repr__(self) -> str:
         return f"ParallelEnvVectorAdapter({self.envs[0]!r}, num_envs={self.num_envs})"
+
+
+def padding_mask(dims: Sequence[int]) -> np.ndarray:
+    """``[n_agents, max(dims)]`` bools: which entries of a padded per-agent vector are real."""
+    return np.arange(max(dims))[None, :] < np.asarray(dims)[:, None]
+
+
+def split_actions(
+    actions: Mapping[str, Any] | np.ndarray,
+    agents: Sequence[str],
+    act_dims: Sequence[int],
+    num_envs: int,
+) -> dict[str, np.ndarray]:
+    """Validate a batch of actions and return ``{agent: [num_envs, act_dim]}``.
+
+    Accepts the two forms of the contract: a dict of ``[num_envs, act_dim]`` arrays, or one
+    ``[num_envs, n_agents, max_act_dim]`` array (entries past an agent's ``act_dim`` ignored).
+
+    Raises:
+        ValueError: a missing or unknown agent, a wrong shape (naming the expected one), a
+            non-numeric dtype, or NaN / inf (naming the copies).
+    """
+    n = num_envs
+    if isinstance(actions, Mapping):
+        missing = [a for a in agents if a not in actions]
+        unknown = [a for a in actions if a not in agents]
+        if missing or unknown:
+            raise ValueError(
+                f"actions must have one entry per agent {list(agents)}; "
+                f"missing: {missing}, unknown: {unknown}"
+            )
+        out = {}
+        for agent, dim in zip(agents, act_dims):
+            a = np.asarray(actions[agent])
+            if a.dtype.kind not in "fiu":
+                raise ValueError(f"actions of {agent} must be real numbers, got dtype {a.dtype}")
+            if a.shape != (n, dim):
+                raise ValueError(
+                    f"actions of {agent} must have shape (num_envs, act_dim) = ({n}, {dim}), "
+                    f"got {a.shape}"
+                )
+            out[agent] = a
+    else:
+        a = np.asarray(actions)
+        shape = (n, len(agents), max(act_dims))
+        if a.dtype.kind not in "fiu" or a.shape != shape:
+            raise ValueError(
+                "actions must be a dict {agent: [num_envs, act_dim]} or an array of shape "
+                f"(num_envs, n_agents, max_act_dim) = {shape}, got {a.dtype} {a.shape}"
+            )
+        out = {agent: a[:, j, :dim] for j, (agent, dim) in enumerate(zip(agents, act_dims))}
+    finite = np.ones(n, dtype=bool)
+    for a in out.values():
+        if a.dtype.kind == "f":
+            finite &= np.isfinite(a).all(axis=1)
+    if not finite.all():
+        rows = np.flatnonzero(~finite)
+        raise ValueError(f"actions contain NaN or inf (copies {rows.tolist()[:10]})")
+    return out
 
 
 def vectorize(env_fn: Callable[[], ParallelEnv], num_envs: int) -> ParallelEnvVectorAdapter:

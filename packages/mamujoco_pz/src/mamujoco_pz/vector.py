@@ -15,6 +15,7 @@ import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
 
+from mamujoco_pz.array_api import padding_mask, split_actions
 from mamujoco_pz.simulator import ThreadedSimulator
 from mamujoco_pz.task import compile_task
 
@@ -100,13 +101,12 @@ class MaMuJoCoVectorEnv:
         self.partition = task.partition
         self.obs_dims = [task.observation_spaces[a].shape[0] for a in self.possible_agents]
         self.act_dims = list(task.act_dims)
-        n, d_obs, d_act = len(self.possible_agents), max(self.obs_dims), max(self.act_dims)
-        self.obs_mask = np.arange(d_obs)[None, :] < np.array(self.obs_dims)[:, None]
+        n, d_obs = len(self.possible_agents), max(self.obs_dims)
+        self.obs_mask = padding_mask(self.obs_dims)
         """``[n_agents, max_obs_dim]``: which entries of a padded observation are real."""
-        self.act_mask = np.arange(d_act)[None, :] < np.array(self.act_dims)[:, None]
+        self.act_mask = padding_mask(self.act_dims)
         """``[n_agents, max_act_dim]``: which entries of a padded action are used."""
         self._padded_obs_index = np.flatnonzero(self.obs_mask.reshape(-1))
-        self._padded_act_index = np.flatnonzero(self.act_mask.reshape(-1))
         self._obs_shape = (n, d_obs)
 
         self._sim = ThreadedSimulator(
@@ -268,41 +268,9 @@ class MaMuJoCoVectorEnv:
 
     def _ctrl(self, actions: Mapping[str, Any] | np.ndarray) -> np.ndarray:
         """Validate a batch of actions and assemble ``ctrl[num_envs, nu]``."""
-        n, agents = self.num_envs, self.possible_agents
-        if isinstance(actions, Mapping):
-            missing = [a for a in agents if a not in actions]
-            unknown = [a for a in actions if a not in agents]
-            if missing or unknown:
-                raise ValueError(
-                    f"actions must have one entry per agent {agents}; "
-                    f"missing: {missing}, unknown: {unknown}"
-                )
-            parts = []
-            for agent, dim in zip(agents, self.act_dims):
-                a = np.asarray(actions[agent])
-                if a.dtype.kind not in "fiu":
-                    raise ValueError(
-                        f"actions of {agent} must be real numbers, got dtype {a.dtype}"
-                    )
-                if a.shape != (n, dim):
-                    raise ValueError(
-                        f"actions of {agent} must have shape (num_envs, act_dim) = ({n}, {dim}), "
-                        f"got {a.shape}"
-                    )
-                parts.append(a)
-            flat = np.concatenate(parts, axis=1).astype(np.float64, copy=False)
-        else:
-            a = np.asarray(actions)
-            shape = (n, len(agents), max(self.act_dims))
-            if a.dtype.kind not in "fiu" or a.shape != shape:
-                raise ValueError(
-                    "actions must be a dict {agent: [num_envs, act_dim]} or an array of shape "
-                    f"(num_envs, n_agents, max_act_dim) = {shape}, got {a.dtype} {a.shape}"
-                )
-            flat = a.reshape(n, -1)[:, self._padded_act_index].astype(np.float64, copy=False)
-        if not np.isfinite(flat).all():
-            rows = np.flatnonzero(~np.isfinite(flat).all(axis=1))
-            raise ValueError(f"actions contain NaN or inf (copies {rows.tolist()[:10]})")
+        per_agent = split_actions(actions, self.possible_agents, self.act_dims, self.num_envs)
+        flat = np.concatenate([per_agent[a] for a in self.possible_agents], axis=1)
+        flat = flat.astype(np.float64, copy=False)
         if self.task.ctrl_from_flat is not None:
             flat = flat[:, self.task.ctrl_from_flat]
         # C order, as the ParallelEnv's: reductions over a row (the control cost) then round
