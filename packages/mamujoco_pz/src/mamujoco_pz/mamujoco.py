@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from mamujoco_pz.simulator import BatchSimulator
-from mamujoco_pz.task import RENDER_KWARGS, compile_task
+from mamujoco_pz.task import RENDER_KWARGS, adopt, compile_task
 
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 
@@ -112,7 +112,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             max_cycles,
             **kwargs,
         )
-        self.task = task
+        adopt(self, task)
         self.scenario = task.scenario
         self.agent_conf = agent_conf
         self.agent_obsk = agent_obsk
@@ -120,15 +120,8 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self.params = task.params
         self.model = task.model
         self.render_mode = render_mode
-        self.possible_agents = list(task.possible_agents)
         self.agents: list[str] = []
-        self.max_cycles = task.max_cycles
         self.local_categories = task.local_categories
-        self.partition = task.partition
-        """The joint names each agent drives, in the order of its action vector."""
-        self.observation_spaces = task.observation_spaces
-        self.action_spaces = task.action_spaces
-        self.state_space = task.state_space
 
         layout = task.layout
         self._layout = layout

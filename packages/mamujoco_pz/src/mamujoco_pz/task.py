@@ -75,6 +75,17 @@ class CompiledTask:
     state_space: gymnasium.spaces.Box
 
 
+def adopt(view: Any, task: CompiledTask) -> None:
+    """Give an env view (ParallelEnv or vector env) the task's public attributes."""
+    view.task = task
+    view.possible_agents = list(task.possible_agents)
+    view.observation_spaces = task.observation_spaces
+    view.action_spaces = task.action_spaces
+    view.state_space = task.state_space
+    view.max_cycles = task.max_cycles
+    view.partition = task.partition  # the joint names each agent drives, in action order
+
+
 def compile_task(
     scenario: str,
     agent_conf: str | None,

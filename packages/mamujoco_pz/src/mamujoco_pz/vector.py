@@ -17,7 +17,7 @@ from gymnasium.utils import seeding
 
 from mamujoco_pz.array_api import padding_mask, split_actions
 from mamujoco_pz.simulator import ThreadedSimulator
-from mamujoco_pz.task import compile_task
+from mamujoco_pz.task import adopt, compile_task
 
 
 class MaMuJoCoVectorEnv:
@@ -89,16 +89,10 @@ class MaMuJoCoVectorEnv:
             max_cycles,
             **kwargs,
         )
-        self.task = task
+        adopt(self, task)
         self.num_envs = num_envs
         self.num_threads = num_threads
-        self.possible_agents = list(task.possible_agents)
         self.agents = self.possible_agents
-        self.observation_spaces = task.observation_spaces
-        self.action_spaces = task.action_spaces
-        self.state_space = task.state_space
-        self.max_cycles = task.max_cycles
-        self.partition = task.partition
         self.obs_dims = [task.observation_spaces[a].shape[0] for a in self.possible_agents]
         self.act_dims = list(task.act_dims)
         n, d_obs = len(self.possible_agents), max(self.obs_dims)
