@@ -18,50 +18,31 @@ Interpretations are listed in ``docs/algorithms/acppo.md``.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+import math
 
 import torch
-from torch import nn
 
+from acppo.algorithm import Algorithm, EnvSpec, gradient_step, make_optimizer, minibatches
 from acppo.coefficient import constraint_coefficient
-from acppo.config import ACPPOConfig
+from acppo.config import PRESETS, TASK_DEFAULTS, ACPPOConfig
 from acppo.networks import AdvantageNet, GaussianActor, ValueNet
 from acppo.normalization import ValueNorm
+from acppo.storage import Batch
+
+__all__ = ["ACPPO", "PRESETS", "TASK_DEFAULTS", "ACPPOConfig"]
 
 
-@dataclass
-class Batch:
-    """One iteration's samples, flattened over time and envs: ``B = T * N``."""
-
-    obs: torch.Tensor  # [B, A, obs_dim]
-    actions: torch.Tensor  # [B, A, act_dim] (as sampled, before clipping to the action box)
-    log_probs: torch.Tensor  # [B, A]
-    advantages: torch.Tensor  # [B, A] (GAE)
-    returns: torch.Tensor  # [B, A]
-
-
-def _optimizer(kind: str, params, lr: float) -> torch.optim.Optimizer:
-    if kind == "rmsprop":
-        return torch.optim.RMSprop(params, lr=lr)
-    return torch.optim.Adam(params, lr=lr)
-
-
-class ACPPO(nn.Module):
+class ACPPO(Algorithm):
     """Actor, local critic and local advantage network of every agent, and their update.
 
     Args:
         cfg: The run's configuration (``algo`` selects sharing and threshold).
-        n_agents: Number of agents.
-        obs_dim, act_dim: Padded per-agent sizes.
-        act_mask: ``[A, act_dim]`` bools, the real action entries.
+        spec: The env's padded sizes and action masks.
     """
 
-    def __init__(
-        self, cfg: ACPPOConfig, n_agents: int, obs_dim: int, act_dim: int, act_mask: torch.Tensor
-    ) -> None:
-        super().__init__()
-        self.cfg = cfg
-        self.n_agents = n_agents
+    def __init__(self, cfg: ACPPOConfig, spec: EnvSpec) -> None:
+        super().__init__(cfg, spec)
+        n_agents, obs_dim, act_dim = spec.n_agents, spec.obs_dim, spec.act_dim
         sharing = "shared" if cfg.shared else "heterogeneous"
         common = dict(
             n_agents=n_agents,
@@ -76,10 +57,11 @@ class ACPPO(nn.Module):
         self.advantage = AdvantageNet(obs_dim, act_dim, **common)
         self.advantage_target = copy.deepcopy(self.advantage).requires_grad_(False)
         self.value_norm = ValueNorm((n_agents,)) if cfg.value_normalization else None
-        self.register_buffer("act_mask", act_mask.to(torch.float32))
-        self.actor_opt = _optimizer(cfg.optimizer, self.actor.parameters(), cfg.actor_lr)
-        self.critic_opt = _optimizer(cfg.optimizer, self.critic.parameters(), cfg.critic_lr)
-        self.advantage_opt = _optimizer(cfg.optimizer, self.advantage.parameters(), cfg.critic_lr)
+        self.actor_opt = make_optimizer(cfg.optimizer, self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = make_optimizer(cfg.optimizer, self.critic.parameters(), cfg.critic_lr)
+        self.advantage_opt = make_optimizer(
+            cfg.optimizer, self.advantage.parameters(), cfg.critic_lr
+        )
 
     # -- acting ---------------------------------------------------------------------------------
 
@@ -93,21 +75,18 @@ class ACPPO(nn.Module):
 
     @torch.no_grad()
     def act(
-        self, obs: torch.Tensor, generator: torch.Generator | None = None, deterministic=False
+        self,
+        obs: torch.Tensor,
+        state: torch.Tensor | None = None,
+        generator: torch.Generator | None = None,
+        deterministic: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Sample (or take the mean of) the policy: actions ``[N, A, act_dim]``, log-probs."""
-        mean, std = self.actor.mean(obs), self.actor.std()
-        if deterministic:
-            actions = mean
-        else:
-            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
-            actions = mean + std * noise
-        log_prob, _ = self.log_prob_entropy(obs, actions)
-        return actions * self.act_mask, log_prob
+        return sample_gaussian(self.actor, obs, self.act_mask, generator, deterministic)
 
     @torch.no_grad()
-    def value(self, obs: torch.Tensor) -> torch.Tensor:
-        """``V_i(o_i)`` in return units, ``[..., A]``."""
+    def value(self, obs: torch.Tensor, state: torch.Tensor | None = None) -> torch.Tensor:
+        """``V_i(o_i)`` in return units, ``[..., A]`` (local critics: the state is unused)."""
         v = self.critic(obs)
         return v if self.value_norm is None else self.value_norm.denormalize(v)
 
@@ -123,10 +102,10 @@ class ACPPO(nn.Module):
 
         # Line 5: the advantage network regresses onto the estimate (eq. 18).
         for _ in range(cfg.critic_epochs):
-            for idx in self._minibatches(len(batch.obs), generator):
+            for idx in minibatches(len(batch), cfg.num_minibatches, generator):
                 pred = self.advantage(batch.obs[idx], batch.actions[idx])
                 loss = (pred - batch.advantages[idx]).pow(2).mean()
-                self._step(self.advantage_opt, self.advantage, loss)
+                gradient_step(self.advantage_opt, self.advantage, loss, cfg.max_grad_norm)
         metrics["losses/advantage_loss"] = loss.item()
 
         # Lines 6-9: the change of each agent's advantage, and alpha over the policy subsets.
@@ -149,7 +128,7 @@ class ACPPO(nn.Module):
 
         # Line 10: the PPO clip loss on the constrained advantage (eq. 21).
         for _ in range(cfg.ppo_epochs):
-            for idx in self._minibatches(len(batch.obs), generator):
+            for idx in minibatches(len(batch), cfg.num_minibatches, generator):
                 log_prob, entropy = self.log_prob_entropy(batch.obs[idx], batch.actions[idx])
                 ratio = torch.exp(log_prob - batch.log_probs[idx])
                 a = constrained[idx]
@@ -159,7 +138,7 @@ class ACPPO(nn.Module):
                 policy_loss = -surrogate.mean()
                 entropy_loss = -entropy.mean()
                 loss = policy_loss + cfg.entropy_coef * entropy_loss
-                self._step(self.actor_opt, self.actor, loss)
+                gradient_step(self.actor_opt, self.actor, loss, cfg.max_grad_norm)
         with torch.no_grad():
             approx_kl = ((ratio - 1) - torch.log(ratio)).mean()
             clipfrac = ((ratio - 1).abs() > cfg.clip_eps).float().mean()
@@ -178,33 +157,41 @@ class ACPPO(nn.Module):
             self.value_norm.update(targets.reshape(-1, self.n_agents))
             targets = self.value_norm.normalize(targets)
         for _ in range(cfg.critic_epochs):
-            for idx in self._minibatches(len(batch.obs), generator):
+            for idx in minibatches(len(batch), cfg.num_minibatches, generator):
                 loss = (self.critic(batch.obs[idx]) - targets[idx]).pow(2).mean()
-                self._step(self.critic_opt, self.critic, loss)
+                gradient_step(self.critic_opt, self.critic, loss, cfg.max_grad_norm)
         metrics["losses/value_loss"] = loss.item()
         metrics["charts/action_std"] = self.actor.std().mean().item()
         return metrics
 
-    def _minibatches(self, size: int, generator: torch.Generator):
-        perm = torch.randperm(size, generator=generator)
-        return torch.tensor_split(perm, self.cfg.num_minibatches)
-
-    def _step(self, optimizer: torch.optim.Optimizer, module: nn.Module, loss: torch.Tensor):
-        if not torch.isfinite(loss):
-            raise FloatingPointError(f"non-finite loss {float(loss)}")
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        nn.utils.clip_grad_norm_(module.parameters(), self.cfg.max_grad_norm)
-        optimizer.step()
-
-    def optimizer_state(self) -> dict:
+    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {
-            "actor": self.actor_opt.state_dict(),
-            "critic": self.critic_opt.state_dict(),
-            "advantage": self.advantage_opt.state_dict(),
+            "actor": self.actor_opt,
+            "critic": self.critic_opt,
+            "advantage": self.advantage_opt,
         }
 
-    def load_optimizer_state(self, state: dict) -> None:
-        self.actor_opt.load_state_dict(state["actor"])
-        self.critic_opt.load_state_dict(state["critic"])
-        self.advantage_opt.load_state_dict(state["advantage"])
+
+_LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+
+
+def sample_gaussian(
+    actor: GaussianActor,
+    obs: torch.Tensor,
+    act_mask: torch.Tensor,
+    generator: torch.Generator | None,
+    deterministic: bool,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Actions ``mean + std * noise`` (the mean if deterministic) and their masked log-probs.
+
+    The log-probability is computed from the noise, ``-noise^2 / 2 - log std - log sqrt(2 pi)``,
+    which saves a second pass through the actor.
+    """
+    mean, std = actor.mean(obs), actor.std()
+    if deterministic:
+        noise = torch.zeros_like(mean)
+    else:
+        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+    actions = mean + std * noise
+    log_prob = (-0.5 * noise.square() - torch.log(std) - _LOG_SQRT_2PI) * act_mask
+    return actions * act_mask, log_prob.sum(-1)

@@ -1,8 +1,10 @@
-"""Typed configuration of an ACPPO run, with the paper's and a tuned preset.
+"""Typed configuration of a training run: the fields every algorithm shares, the on-policy
+family's, and ACPPO's, with the paper's and a tuned preset.
 
 Every field has a docstring (the CLI of ``examples/train_acppo.py`` is generated from them by
-tyro). ``ACPPOConfig.validate`` rejects bad values before any work starts, naming the field and
-what is allowed.
+tyro). ``validate`` rejects bad values before any work starts, naming the field and what is
+allowed. The baselines' configs subclass :class:`PPOConfig` or :class:`TrainConfig` in their own
+modules; :func:`preset` finds any algorithm's presets through :mod:`acppo.registry`.
 """
 
 from __future__ import annotations
@@ -10,16 +12,43 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 Algo = Literal["acppo-ps", "acppo-d", "acppo-ha"]
 """ACPPO-PS: shared weights, soft threshold (eq. 20). ACPPO-D: shared weights, hard threshold
 (eq. 15). ACPPO-HA: one network per agent, soft threshold."""
 
 
+def check_positive_ints(cfg: object, names: tuple[str, ...]) -> None:
+    """Raise ValueError naming the first of ``names`` that is not an int >= 1."""
+    for name in names:
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+
+
+def check_positive_floats(cfg: object, names: tuple[str, ...]) -> None:
+    """Raise ValueError naming the first of ``names`` that is not a finite number > 0."""
+    for name in names:
+        value = getattr(cfg, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def check_unit_interval(cfg: object, names: tuple[str, ...]) -> None:
+    """Raise ValueError naming the first of ``names`` outside [0, 1]."""
+    for name in names:
+        value = getattr(cfg, name)
+        if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
+            raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+
+
 @dataclass
-class ACPPOConfig:
-    """An ACPPO run: task, budget, algorithm hyper-parameters, outputs."""
+class TrainConfig:
+    """What every algorithm's run has: task, budget, networks, outputs."""
+
+    ALGOS: ClassVar[tuple[str, ...]] = ()
+    """The ``algo`` values this config class serves (set by each subclass)."""
 
     # -- task ---------------------------------------------------------------------------------
     env: str = "HalfCheetah"
@@ -31,9 +60,9 @@ class ACPPOConfig:
     max_cycles: int | None = None
     """Episode length; None: the task's default (1000 for most robots)."""
 
-    # -- algorithm ----------------------------------------------------------------------------
-    algo: Algo = "acppo-ps"
-    """acppo-ps (shared weights, soft threshold), acppo-d (shared, hard) or acppo-ha (per agent)."""
+    # -- run ----------------------------------------------------------------------------------
+    algo: str = "acppo-ps"
+    """The algorithm (see ``acppo.registry.ALGORITHMS``)."""
     seed: int = 1
     """Seed of the networks, the action noise and the envs (copy i of the envs gets seed + i)."""
     total_steps: int = 2_000_000
@@ -49,44 +78,12 @@ class ACPPOConfig:
     """Steps per env per iteration (paper: episode length 1000; batch = num_envs x this)."""
     gamma: float = 0.99
     """Discount."""
-    gae_lambda: float = 0.95
-    """GAE lambda."""
-    actor_lr: float = 5e-6
-    """Actor learning rate (paper Table 2)."""
-    critic_lr: float = 5e-3
-    """Critic learning rate (paper Table 1); the advantage network uses it too."""
-    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
-    """RMSprop for ACPPO (paper §5), Adam otherwise."""
-    ppo_epochs: int = 50
-    """Policy epochs per iteration (paper Table 2: 50 for ACPPO)."""
-    critic_epochs: int = 5
-    """Epochs of the critic and of the advantage network per iteration."""
-    num_minibatches: int = 1
-    """Mini-batches per epoch (paper: 1)."""
-    clip_eps: float = 0.2
-    """PPO clip range."""
-    alpha_eps: float = 0.2
-    """Clip range of the soft coefficient, ``clip(exp(.), 1 - eps, 1 + eps)`` (eq. 20)."""
-    entropy_coef: float = 0.01
-    """Entropy bonus."""
     max_grad_norm: float = 10.0
     """Gradient clipping (paper: 10)."""
     hidden_sizes: tuple[int, ...] = (64,)
     """Hidden layers of every network (paper: one layer of 64)."""
     activation: Literal["relu", "tanh"] = "relu"
     """Activation (paper: ReLU)."""
-    std_x_coef: float = 1.0
-    """Std parameterisation ``sigmoid(log_std / std_x_coef) * std_y_coef`` (paper: 1)."""
-    std_y_coef: float = 0.5
-    """See std_x_coef (paper: 0.5)."""
-    advantage_source: Literal["gae", "network"] = "gae"
-    """Which advantage enters eq. 21: the GAE estimate (default) or the advantage network."""
-    agent_order: Literal["random", "fixed"] = "random"
-    """Order of the agents' policy subsets: a fresh permutation per iteration, or 0..n-1."""
-    normalize_advantages: bool = True
-    """Standardise the advantages of a batch before the policy loss."""
-    value_normalization: bool = True
-    """Normalise the critic's targets with running statistics."""
 
     # -- outputs ------------------------------------------------------------------------------
     run_dir: str | None = None
@@ -95,41 +92,38 @@ class ACPPOConfig:
     """Write a checkpoint every this many iterations (atomically; the last one is kept)."""
     eval_episodes: int = 32
     """Deterministic evaluation episodes at the end (paper: 32)."""
+    video: bool = False
+    """Record one deterministic episode to ``video.mp4`` at the end (needs MuJoCo rendering,
+    e.g. ``MUJOCO_GL=egl``, and imageio; skipped with a message where unavailable)."""
     progress: bool = True
     """Show a progress bar."""
 
-    def validate(self) -> ACPPOConfig:
+    def validate(self) -> TrainConfig:
         """Raise ValueError naming the first bad field and what is allowed; returns self."""
-        positive_ints = (
-            "total_steps",
-            "num_envs",
-            "num_threads",
-            "torch_threads",
-            "rollout_length",
-            "ppo_epochs",
-            "critic_epochs",
-            "num_minibatches",
-            "checkpoint_every",
+        from acppo.registry import ALGORITHMS
+
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"unknown algo {self.algo!r}; available: {sorted(ALGORITHMS)}")
+        if self.ALGOS and self.algo not in self.ALGOS:
+            raise ValueError(
+                f"algo {self.algo!r} is not configured by {type(self).__name__} "
+                f"(it serves {list(self.ALGOS)}); use acppo.config.preset(..., algo={self.algo!r})"
+            )
+        check_positive_ints(
+            self,
+            (
+                "total_steps",
+                "num_envs",
+                "num_threads",
+                "torch_threads",
+                "rollout_length",
+                "checkpoint_every",
+            ),
         )
-        for name in positive_ints:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
         if self.eval_episodes < 0:
             raise ValueError(f"eval_episodes must be >= 0, got {self.eval_episodes!r}")
-        positive_floats = ("actor_lr", "critic_lr", "clip_eps", "alpha_eps", "max_grad_norm")
-        for name in positive_floats + ("std_x_coef", "std_y_coef"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        for name in ("gamma", "gae_lambda"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {value!r}")
-        if not 0.0 < self.alpha_eps < 1.0:
-            raise ValueError(f"alpha_eps must be in (0, 1), got {self.alpha_eps!r}")
-        if self.entropy_coef < 0:
-            raise ValueError(f"entropy_coef must be >= 0, got {self.entropy_coef!r}")
+        check_positive_floats(self, ("max_grad_norm",))
+        check_unit_interval(self, ("gamma",))
         if not self.hidden_sizes or any(h < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes must be positive ints, got {self.hidden_sizes!r}")
         batch = self.num_envs * self.rollout_length
@@ -138,8 +132,81 @@ class ACPPOConfig:
                 f"total_steps ({self.total_steps}) is smaller than one batch "
                 f"(num_envs x rollout_length = {batch})"
             )
+        return self
+
+
+@dataclass
+class PPOConfig(TrainConfig):
+    """The on-policy family (ACPPO, IPPO, MAPPO, HAPPO, HATRPO): Gaussian actors, GAE."""
+
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    actor_lr: float = 5e-6
+    """Actor learning rate (paper Table 2)."""
+    critic_lr: float = 5e-3
+    """Critic learning rate (paper Table 1)."""
+    optimizer: Literal["rmsprop", "adam"] = "adam"
+    """RMSprop (ACPPO, paper §5) or Adam (the baselines)."""
+    ppo_epochs: int = 5
+    """Policy epochs per iteration (paper Table 2: 50 for ACPPO, 5 for the PPO baselines)."""
+    critic_epochs: int = 5
+    """Critic epochs per iteration."""
+    num_minibatches: int = 1
+    """Mini-batches per epoch (paper: 1)."""
+    clip_eps: float = 0.2
+    """PPO clip range."""
+    entropy_coef: float = 0.01
+    """Entropy bonus."""
+    std_x_coef: float = 1.0
+    """Std parameterisation ``sigmoid(log_std / std_x_coef) * std_y_coef`` (paper: 1)."""
+    std_y_coef: float = 0.5
+    """See std_x_coef (paper: 0.5)."""
+    agent_order: Literal["random", "fixed"] = "random"
+    """Order in which the agents are visited in an update (ACPPO's policy subsets, HAPPO's and
+    HATRPO's sequential updates): a fresh permutation per iteration, or 0..n-1."""
+    normalize_advantages: bool = True
+    """Standardise the advantages of a batch before the policy loss."""
+    value_normalization: bool = True
+    """Normalise the critic's targets with running statistics."""
+
+    def validate(self) -> PPOConfig:
+        super().validate()
+        check_positive_ints(self, ("ppo_epochs", "critic_epochs", "num_minibatches"))
+        check_positive_floats(
+            self, ("actor_lr", "critic_lr", "clip_eps", "std_x_coef", "std_y_coef")
+        )
+        check_unit_interval(self, ("gae_lambda",))
+        if self.entropy_coef < 0:
+            raise ValueError(f"entropy_coef must be >= 0, got {self.entropy_coef!r}")
+        batch = self.num_envs * self.rollout_length
         if self.num_minibatches > batch:
             raise ValueError(f"num_minibatches must be <= the batch size {batch}")
+        return self
+
+
+@dataclass
+class ACPPOConfig(PPOConfig):
+    """An ACPPO run (ACPPO-PS, ACPPO-D or ACPPO-HA)."""
+
+    ALGOS: ClassVar[tuple[str, ...]] = ("acppo-ps", "acppo-d", "acppo-ha")
+
+    algo: Algo = "acppo-ps"
+    """acppo-ps (shared weights, soft threshold), acppo-d (shared, hard) or acppo-ha (per agent)."""
+    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    """RMSprop for ACPPO (paper §5), Adam otherwise."""
+    ppo_epochs: int = 50
+    """Policy epochs per iteration (paper Table 2: 50 for ACPPO)."""
+    critic_epochs: int = 5
+    """Epochs of the critic and of the advantage network per iteration."""
+    alpha_eps: float = 0.2
+    """Clip range of the soft coefficient, ``clip(exp(.), 1 - eps, 1 + eps)`` (eq. 20)."""
+    advantage_source: Literal["gae", "network"] = "gae"
+    """Which advantage enters eq. 21: the GAE estimate (default) or the advantage network."""
+
+    def validate(self) -> ACPPOConfig:
+        super().validate()
+        if not 0.0 < self.alpha_eps < 1.0:
+            raise ValueError(f"alpha_eps must be in (0, 1), got {self.alpha_eps!r}")
         return self
 
     @property
@@ -196,19 +263,32 @@ TASK_DEFAULTS: dict[str, dict[str, object]] = {
 ``paper`` preset stays exactly Tables 1-2 and ignores this table."""
 
 
-def preset(name: str, **overrides: object) -> ACPPOConfig:
-    """A copy of preset ``name`` ("paper" or "tuned") with fields overridden.
+def preset(name: str, **overrides: object) -> TrainConfig:
+    """A copy of preset ``name`` ("paper" or "tuned") of ``overrides["algo"]`` (default
+    ``acppo-ps``), with fields overridden.
 
-    For ``tuned``, the entries of :data:`TASK_DEFAULTS` for the requested ``env`` (the override,
-    else the preset's) are applied first, then ``overrides``.
+    For ``tuned``, the algorithm's per-task defaults (for ACPPO :data:`TASK_DEFAULTS`) for the
+    requested ``env`` (the override, else the preset's) are applied first, then ``overrides``.
     """
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; available: {sorted(PRESETS)}")
-    base = PRESETS[name]
+    from acppo.registry import algorithm
+
+    spec = algorithm(str(overrides.get("algo", "acppo-ps")))
+    presets = spec.presets()
+    if name not in presets:
+        raise ValueError(f"unknown preset {name!r}; available: {sorted(presets)}")
+    base = dataclasses.replace(presets[name], algo=spec.name)
     if name == "tuned":
         env = overrides.get("env", base.env)
-        overrides = {**TASK_DEFAULTS.get(str(env), {}), **overrides}
+        overrides = {**spec.task_defaults().get(str(env), {}), **overrides}
     return dataclasses.replace(base, **overrides)
 
 
-__all__ = ["PRESETS", "TASK_DEFAULTS", "ACPPOConfig", "Algo", "preset"]
+__all__ = [
+    "PRESETS",
+    "TASK_DEFAULTS",
+    "ACPPOConfig",
+    "Algo",
+    "PPOConfig",
+    "TrainConfig",
+    "preset",
+]

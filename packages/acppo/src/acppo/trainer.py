@@ -1,4 +1,8 @@
-"""The ACPPO training loop: collect a batch from a vector env, update, log, checkpoint.
+"""The training loop of every algorithm: collect a batch from a vector env, update, log,
+checkpoint.
+
+The algorithm is picked by ``cfg.algo`` from :mod:`acppo.registry`; the contract between the two is
+:class:`acppo.algorithm.Algorithm`.
 
 Outputs go to the run directory: ``config.json``, ``metrics.csv`` (one row per iteration,
 CleanRL-style names ``charts/...`` and ``losses/...``), TensorBoard events when tensorboard is
@@ -20,15 +24,17 @@ from typing import Any
 import numpy as np
 import torch
 
-from acppo.acppo import ACPPO, Batch
-from acppo.config import ACPPOConfig
+from acppo.algorithm import EnvSpec
+from acppo.config import TrainConfig
 from acppo.gae import compute_gae
+from acppo.registry import algorithm
+from acppo.storage import Batch, RolloutBuffer
 
 TIMING_KEYS = ("charts/SPS", "time/elapsed")
 """Metrics that depend on wall time (everything else is reproducible for a fixed seed)."""
 
 
-def make_env(cfg: ACPPOConfig, num_envs: int | None = None, seed_offset: int = 0):
+def make_env(cfg: TrainConfig, num_envs: int | None = None, seed_offset: int = 0):
     """The vector env of the task: the fast path for mamujoco_pz, the adapter otherwise."""
     import mamujoco_pz
     from mamujoco_pz import matrix_game_v0
@@ -46,50 +52,39 @@ def make_env(cfg: ACPPOConfig, num_envs: int | None = None, seed_offset: int = 0
     )
 
 
-class _Bounds:
-    """Padded per-agent action bounds, to clip sampled actions into the action boxes."""
-
-    def __init__(self, env) -> None:
-        n, d = len(env.possible_agents), max(env.act_dims)
-        self.low, self.high = np.zeros((n, d)), np.zeros((n, d))
-        for i, agent in enumerate(env.possible_agents):
-            space = env.action_space(agent)
-            self.low[i, : space.shape[0]] = space.low
-            self.high[i, : space.shape[0]] = space.high
-
-    def clip(self, actions: np.ndarray) -> np.ndarray:
-        return np.clip(actions, self.low, self.high)
-
-
-def default_run_dir(cfg: ACPPOConfig) -> Path:
+def default_run_dir(cfg: TrainConfig) -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     conf = "" if cfg.env == "matrix_game" else f"-{cfg.agent_conf}".replace("|", "_")
     return Path("runs") / f"{cfg.env}{conf}__{cfg.algo}__{cfg.seed}__{stamp}"
 
 
 class Trainer:
-    """One ACPPO run. ``Trainer(cfg).train()``, or ``Trainer.resume(run_dir).train()``."""
+    """One run. ``Trainer(cfg).train()``, or ``Trainer.resume(run_dir).train()``."""
 
-    def __init__(self, cfg: ACPPOConfig, run_dir: str | os.PathLike | None = None) -> None:
+    def __init__(self, cfg: TrainConfig, run_dir: str | os.PathLike | None = None) -> None:
         self.cfg = cfg.validate()
+        spec_entry = algorithm(cfg.algo)
+        if not isinstance(cfg, spec_entry.config_class()):
+            raise ValueError(
+                f"algo {cfg.algo!r} needs a {spec_entry.config_class().__name__}, got a "
+                f"{type(cfg).__name__}; build it with acppo.config.preset(..., algo={cfg.algo!r})"
+            )
         self.run_dir = Path(run_dir or cfg.run_dir or default_run_dir(cfg))
         self.env = make_env(cfg)
-        env = self.env
-        self.n_agents = len(env.possible_agents)
-        self.obs_dim, self.act_dim = max(env.obs_dims), max(env.act_dims)
+        self.spec = EnvSpec.from_env(self.env)
+        self.n_agents = self.spec.n_agents
+        self.obs_dim, self.act_dim = self.spec.obs_dim, self.spec.act_dim
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
-        self.model = ACPPO(
-            cfg, self.n_agents, self.obs_dim, self.act_dim, torch.as_tensor(env.act_mask)
-        )
+        self.model = spec_entry.model_class()(cfg, self.spec)
         self.generator = torch.Generator().manual_seed(cfg.seed)
         self.order_rng = np.random.default_rng(cfg.seed)
-        self.bounds = _Bounds(env)
         self.iteration = 0
         self.global_step = 0
         self.batch_size = cfg.num_envs * cfg.rollout_length
         self.num_iterations = cfg.total_steps // self.batch_size
-        self._obs = None
+        self._obs: torch.Tensor | None = None
+        self._state: torch.Tensor | None = None
         self._recent_returns: list[float] = []
 
     # -- checkpoints ----------------------------------------------------------------------------
@@ -101,9 +96,11 @@ class Trainer:
             "global_step": self.global_step,
             "model": self.model.state_dict(),
             "optimizers": self.model.optimizer_state(),
+            "extra": self.model.extra_state(),
             "generator": self.generator.get_state(),
             "order_rng": self.order_rng.bit_generator.state,
             "obs": self._obs,
+            "state": self._state,
             "recent_returns": self._recent_returns,
             "env": self.env.get_state() if hasattr(self.env, "get_state") else None,
         }
@@ -118,16 +115,15 @@ class Trainer:
         config_path, ckpt_path = run_dir / "config.json", run_dir / "checkpoint.pt"
         if not config_path.exists() or not ckpt_path.exists():
             raise FileNotFoundError(f"{run_dir} has no config.json and checkpoint.pt to resume")
-        fields = json.loads(config_path.read_text())
-        fields["hidden_sizes"] = tuple(fields["hidden_sizes"])
-        trainer = cls(ACPPOConfig(**fields), run_dir)
+        trainer = cls(load_config(config_path), run_dir)
         state = torch.load(ckpt_path, weights_only=False)
         trainer.model.load_state_dict(state["model"])
         trainer.model.load_optimizer_state(state["optimizers"])
+        trainer.model.load_extra_state(state["extra"])
         trainer.generator.set_state(state["generator"])
         trainer.order_rng.bit_generator.state = state["order_rng"]
         trainer.iteration, trainer.global_step = state["iteration"], state["global_step"]
-        trainer._obs = state["obs"]
+        trainer._obs, trainer._state = state["obs"], state["state"]
         trainer._recent_returns = state["recent_returns"]
         if state["env"] is not None:
             trainer.env.set_state(state["env"])
@@ -167,54 +163,61 @@ class Trainer:
     def _padded(self, obs: dict[str, np.ndarray]) -> torch.Tensor:
         return torch.as_tensor(self.env.pad_observations(obs), dtype=torch.float32)
 
+    def _env_state(self) -> torch.Tensor:
+        return torch.as_tensor(self.env.state(), dtype=torch.float32)
+
     def collect(self) -> tuple[Batch, list[float]]:
-        """One rollout of ``rollout_length`` steps from every env, and GAE (time-limit aware)."""
+        """One rollout of ``rollout_length`` steps from every env; for on-policy algorithms also
+        the values and GAE (time-limit aware: a truncated episode bootstraps from the value of
+        its final observation)."""
         cfg, env, model = self.cfg, self.env, self.model
-        t_len, n, a = cfg.rollout_length, cfg.num_envs, self.n_agents
-        obs_buf = torch.zeros((t_len, n, a, self.obs_dim))
-        act_buf = torch.zeros((t_len, n, a, self.act_dim))
-        logp_buf = torch.zeros((t_len, n, a))
-        val_buf = torch.zeros((t_len, n, a))
-        final_val = torch.zeros((t_len, n, a))
-        rew_buf = torch.zeros((t_len, n))
-        term_buf = torch.zeros((t_len, n), dtype=torch.bool)
-        trunc_buf = torch.zeros((t_len, n), dtype=torch.bool)
+        on_policy = model.on_policy
+        buf = RolloutBuffer(
+            cfg.rollout_length,
+            cfg.num_envs,
+            self.n_agents,
+            self.obs_dim,
+            self.act_dim,
+            self.spec.state_dim,
+        )
         finished: list[float] = []
-        obs = self._obs
-        for t in range(t_len):
-            actions, logp = model.act(obs, self.generator)
-            obs_buf[t], act_buf[t], logp_buf[t] = obs, actions, logp
-            val_buf[t] = model.value(obs)
-            clipped = self.bounds.clip(actions.numpy().astype(np.float64))
+        obs, state = self._obs, self._state
+        for t in range(cfg.rollout_length):
+            actions, logp = model.act(obs, state, self.generator)
+            buf.obs[t], buf.states[t], buf.actions[t] = obs, state, actions
+            if on_policy:
+                buf.log_probs[t] = logp
+                buf.values[t] = model.value(obs, state)
+            clipped = self.spec.clip(actions.numpy().astype(np.float64))
             next_obs, rewards, terminated, truncated, infos = env.step(clipped)
-            rew_buf[t] = torch.as_tensor(rewards, dtype=torch.float32)
-            term_buf[t] = torch.as_tensor(terminated)
-            trunc_buf[t] = torch.as_tensor(truncated)
+            buf.rewards[t] = torch.as_tensor(rewards, dtype=torch.float32)
+            buf.terminated[t] = torch.as_tensor(terminated)
+            buf.truncated[t] = torch.as_tensor(truncated)
+            obs, state = self._padded(next_obs), self._env_state()
+            buf.next_obs[t], buf.next_states[t] = obs, state
             if "_final_obs" in infos:
-                done = infos["_final_obs"]
+                done = torch.as_tensor(infos["_final_obs"])
                 final = self._padded(infos["final_obs"])
-                final_val[t] = model.value(final)
-                finished.extend(float(r) for r in infos["episode_return"][done])
-            obs = self._padded(next_obs)
-        self._obs = obs
-        advantages, returns = compute_gae(
-            rew_buf,
-            val_buf,
-            term_buf,
-            trunc_buf,
-            model.value(obs),
-            cfg.gamma,
-            cfg.gae_lambda,
-            final_values=final_val,
-        )
-        batch = Batch(
-            obs=obs_buf.reshape(t_len * n, a, -1),
-            actions=act_buf.reshape(t_len * n, a, -1),
-            log_probs=logp_buf.reshape(t_len * n, a),
-            advantages=advantages.reshape(t_len * n, a).float(),
-            returns=returns.reshape(t_len * n, a).float(),
-        )
-        return batch, finished
+                final_state = torch.as_tensor(infos["final_state"], dtype=torch.float32)
+                buf.next_obs[t][done] = final[done]
+                buf.next_states[t][done] = final_state[done]
+                if on_policy:
+                    buf.final_values[t] = model.value(final, final_state)
+                finished.extend(float(r) for r in infos["episode_return"][infos["_final_obs"]])
+        self._obs, self._state = obs, state
+        advantages = returns = None
+        if on_policy:
+            advantages, returns = compute_gae(
+                buf.rewards,
+                buf.values,
+                buf.terminated,
+                buf.truncated,
+                model.value(obs, state),
+                cfg.gamma,
+                cfg.gae_lambda,
+                final_values=buf.final_values,
+            )
+        return buf.flatten(advantages, returns, on_policy), finished
 
     def train(self, max_iterations: int | None = None) -> dict[str, Any]:
         """Run the remaining iterations; returns the final evaluation.
@@ -235,7 +238,7 @@ class Trainer:
         (self.run_dir / "config.json").write_text(json.dumps(config, indent=2))
         if self._obs is None:
             obs, _ = self.env.reset(seed=cfg.seed)
-            self._obs = self._padded(obs)
+            self._obs, self._state = self._padded(obs), self._env_state()
         logger = MetricsLogger(self.run_dir)
         progress = _progress(cfg, self.num_iterations, self.iteration)
         start, start_step = time.perf_counter(), self.global_step
@@ -300,8 +303,9 @@ class Trainer:
         obs, _ = env.reset(seed=self.cfg.seed + 10_000)
         returns: list[float] = []
         while len(returns) < episodes:
-            actions, _ = self.model.act(self._padded_of(env, obs), deterministic=True)
-            obs, _, _, _, infos = env.step(self.bounds.clip(actions.numpy().astype(np.float64)))
+            state = torch.as_tensor(env.state(), dtype=torch.float32)
+            actions, _ = self.model.act(self._padded_of(env, obs), state, deterministic=True)
+            obs, _, _, _, infos = env.step(self.spec.clip(actions.numpy().astype(np.float64)))
             if "_final_obs" in infos:
                 returns.extend(float(r) for r in infos["episode_return"][infos["_final_obs"]])
         returns = returns[:episodes]
@@ -314,6 +318,14 @@ class Trainer:
     @staticmethod
     def _padded_of(env, obs) -> torch.Tensor:
         return torch.as_tensor(env.pad_observations(obs), dtype=torch.float32)
+
+
+def load_config(path: str | os.PathLike) -> TrainConfig:
+    """The config a run saved in ``config.json``, as its algorithm's config class."""
+    fields = json.loads(Path(path).read_text())
+    fields["hidden_sizes"] = tuple(fields["hidden_sizes"])
+    config_class = algorithm(fields["algo"]).config_class()
+    return config_class(**fields)
 
 
 class MetricsLogger:
@@ -376,7 +388,7 @@ def plot_learning_curve(run_dir: Path) -> Path | None:
     return out
 
 
-def _progress(cfg: ACPPOConfig, total: int, done: int):
+def _progress(cfg: TrainConfig, total: int, done: int):
     if not cfg.progress:
         return None
     try:
