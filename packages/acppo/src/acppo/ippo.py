@@ -1,0 +1,53 @@
+"""IPPO (de Witt et al., 2020): PPO per agent with local critics ``V_i(o_i)``.
+
+The update is MAPPO's (clipped surrogate of every agent at once, value normalisation, Huber value
+loss, value clipping, GAE with time-limit bootstrapping) with the centralised critic replaced by
+local ones on each agent's observation, trained on the team return. Parameter sharing (one actor
+and one critic with a one-hot agent id) is the default and optional (``--shared False``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+from acppo.ppo import BaselineConfig, PPOAlgorithm
+
+__all__ = ["IPPO", "PRESETS", "IPPOConfig"]
+
+
+@dataclass
+class IPPOConfig(BaselineConfig):
+    """An IPPO run."""
+
+    ALGOS: ClassVar[tuple[str, ...]] = ("ippo",)
+
+    algo: Literal["ippo"] = "ippo"
+    """ippo."""
+
+
+class IPPO(PPOAlgorithm):
+    """PPO with local critics (see the module docstring)."""
+
+    centralised_critic = False
+
+
+def baseline_presets(config_class: type[BaselineConfig], **algo_fields) -> dict:
+    """``paper``: Tables 1-2 (actor lr 5e-6, 5 epochs, Adam, the common values); ``tuned``: the
+    ACPPO tuned batch layout (8 envs x 250 steps, 4 mini-batches, tanh) with HARL's MaMuJoCo
+    learning rate 5e-4 and 5 epochs."""
+    paper = config_class(actor_lr=5e-6, ppo_epochs=5, optimizer="adam", **algo_fields)
+    tuned = dataclasses.replace(
+        paper,
+        actor_lr=5e-4,
+        critic_lr=5e-3,
+        num_minibatches=4,
+        num_envs=8,
+        rollout_length=250,
+        activation="tanh",
+    )
+    return {"paper": paper, "tuned": tuned}
+
+
+PRESETS = baseline_presets(IPPOConfig)
