@@ -132,9 +132,9 @@ class MADDPGConfig(TrainConfig):
         super().validate()
         check_positive_ints(self, ("buffer_size", "batch_size", "policy_delay"))
         check_positive_floats(self, ("actor_lr", "critic_lr"))
-        if not (
-            isinstance(self.tau, (int, float)) and not isinstance(self.tau, bool)
-        ) or not (0.0 < self.tau <= 1.0):
+        if not (isinstance(self.tau, (int, float)) and not isinstance(self.tau, bool)) or not (
+            0.0 < self.tau <= 1.0
+        ):
             raise ValueError(f"tau must be in (0, 1], got {self.tau!r}")
         noise = self.exploration_noise
         if not (isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0):
@@ -311,6 +311,16 @@ class ReplayBuffer:
         self.ptr, self.size = int(state["ptr"]), size
 
 
+def adam(params, lr: float) -> torch.optim.Optimizer:
+    """Adam with PyTorch's defaults, in its fused CPU kernel where available (several times
+    faster than the per-tensor loop for these small networks; same update rule)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return torch.optim.Adam(params, lr=lr)
+
+
 class JointQCritic(nn.Module):
     """``Q(s, a_1..a_n)``: an MLP on the state and the real entries of the joint action.
 
@@ -357,8 +367,8 @@ class MADDPG(Algorithm):
         self.critic = JointQCritic(spec, cfg.hidden_sizes, cfg.activation)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.actor_opt = adam(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = adam(self.critic.parameters(), cfg.critic_lr)
         mask = self.act_mask
         self.register_buffer("act_low", spec.act_low.float() * mask, persistent=False)
         self.register_buffer("act_high", spec.act_high.float() * mask, persistent=False)

@@ -292,6 +292,14 @@ class Trainer:
         result = self.evaluate(cfg.eval_episodes)
         (self.run_dir / "eval.json").write_text(json.dumps(result, indent=2))
         plot_learning_curve(self.run_dir)
+        if cfg.video:
+            from acppo.evaluation import VideoUnavailable, record_video
+
+            try:
+                result["video"] = record_video(self, self.run_dir / "video.mp4")
+            except VideoUnavailable as err:
+                result["video"] = f"skipped: {err}"
+                print(f"video skipped: {err}")
         return result
 
     @torch.no_grad()
