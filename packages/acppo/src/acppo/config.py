@@ -85,6 +85,14 @@ class TrainConfig:
     activation: Literal["relu", "tanh"] = "relu"
     """Activation (paper: ReLU)."""
 
+    workers: int = 1
+    """Rollout workers. 1: the trainer's process collects (no Ray needed). N > 1: N Ray actors
+    each hold a vector env of ``num_envs`` copies and collect with the current weights every
+    iteration; the batch is N x num_envs x rollout_length (needs the ``ray`` extra)."""
+    ray_address: str | None = None
+    """Ray cluster to join with ``workers > 1`` (e.g. ``auto`` or ``host:6379``); None starts a
+    local Ray instance."""
+
     # -- outputs ------------------------------------------------------------------------------
     run_dir: str | None = None
     """Output directory; None: ``runs/<env>__<algo>__<seed>__<time>``."""
@@ -118,6 +126,7 @@ class TrainConfig:
                 "torch_threads",
                 "rollout_length",
                 "checkpoint_every",
+                "workers",
             ),
         )
         if self.eval_episodes < 0:
@@ -126,11 +135,11 @@ class TrainConfig:
         check_unit_interval(self, ("gamma",))
         if not self.hidden_sizes or any(h < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes must be positive ints, got {self.hidden_sizes!r}")
-        batch = self.num_envs * self.rollout_length
+        batch = self.workers * self.num_envs * self.rollout_length
         if self.total_steps < batch:
             raise ValueError(
                 f"total_steps ({self.total_steps}) is smaller than one batch "
-                f"(num_envs x rollout_length = {batch})"
+                f"(workers x num_envs x rollout_length = {batch})"
             )
         return self
 

@@ -81,7 +81,10 @@ class Trainer:
         self.order_rng = np.random.default_rng(cfg.seed)
         self.iteration = 0
         self.global_step = 0
-        self.batch_size = cfg.num_envs * cfg.rollout_length
+        self.batch_size = cfg.workers * cfg.num_envs * cfg.rollout_length
+        # With workers > 1, acppo.distributed.RayRollouts collects (started in train()).
+        self.rollouts = None
+        self._rollouts_state: dict | None = None
         self.num_iterations = cfg.total_steps // self.batch_size
         self._obs: torch.Tensor | None = None
         self._state: torch.Tensor | None = None
@@ -103,6 +106,7 @@ class Trainer:
             "state": self._state,
             "recent_returns": self._recent_returns,
             "env": self.env.get_state() if hasattr(self.env, "get_state") else None,
+            "rollouts": self.rollouts.get_state() if self.rollouts is not None else None,
         }
         tmp = self.run_dir / "checkpoint.pt.tmp"
         torch.save(state, tmp)
@@ -127,6 +131,7 @@ class Trainer:
         trainer._recent_returns = state["recent_returns"]
         if state["env"] is not None:
             trainer.env.set_state(state["env"])
+        trainer._rollouts_state = state.get("rollouts")
         elif trainer.iteration:
             raise ValueError("this env cannot be checkpointed mid-run (no get_state)")
         trainer._truncate_metrics()
@@ -239,11 +244,18 @@ class Trainer:
         if self._obs is None:
             obs, _ = self.env.reset(seed=cfg.seed)
             self._obs, self._state = self._padded(obs), self._env_state()
+        if cfg.workers > 1 and self.rollouts is None:
+            from acppo.distributed import RayRollouts
+
+            self.rollouts = RayRollouts(self, state=self._rollouts_state)
         logger = MetricsLogger(self.run_dir)
         progress = _progress(cfg, self.num_iterations, self.iteration)
         start, start_step = time.perf_counter(), self.global_step
         while self.iteration < stop:
-            batch, finished = self.collect()
+            if self.rollouts is not None:
+                batch, finished = self.rollouts.collect(self.model)
+            else:
+                batch, finished = self.collect()
             if cfg.agent_order == "random":
                 order = torch.as_tensor(self.order_rng.permutation(self.n_agents))
             else:
@@ -287,6 +299,9 @@ class Trainer:
         if progress is not None:
             progress.close()
         logger.close()
+        if self.rollouts is not None:
+            self.rollouts.close()
+            self.rollouts = None
         if self.iteration < self.num_iterations:
             return {"iteration": self.iteration, "complete": False}
         result = self.evaluate(cfg.eval_episodes)
