@@ -131,9 +131,9 @@ class Trainer:
         trainer._recent_returns = state["recent_returns"]
         if state["env"] is not None:
             trainer.env.set_state(state["env"])
-        trainer._rollouts_state = state.get("rollouts")
         elif trainer.iteration:
             raise ValueError("this env cannot be checkpointed mid-run (no get_state)")
+        trainer._rollouts_state = state.get("rollouts")
         trainer._truncate_metrics()
         return trainer
 
