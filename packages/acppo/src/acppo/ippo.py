@@ -35,13 +35,17 @@ class IPPO(PPOAlgorithm):
 
 def baseline_presets(config_class: type[BaselineConfig], **algo_fields) -> dict:
     """``paper``: Tables 1-2 (actor lr 5e-6, 5 epochs, Adam, the common values); ``tuned``: the
-    ACPPO tuned batch layout (8 envs x 250 steps, 4 mini-batches, tanh) with HARL's MaMuJoCo
-    learning rate 5e-4 and 5 epochs."""
+    same values as ACPPO's tuned preset (8 envs x 250 steps, 4 mini-batches, tanh, actor lr 5e-4,
+    10 epochs) with Adam, so that the comparison differs only in the algorithm.
+
+    Measured (HalfCheetah 2x3, 100k steps, seed 1, deterministic return of 8 episodes from -0.2):
+    with 5 epochs MAPPO 67, IPPO 14, HAPPO 170; with 10 epochs MAPPO 2022, IPPO 1114."""
     paper = config_class(actor_lr=5e-6, ppo_epochs=5, optimizer="adam", **algo_fields)
     tuned = dataclasses.replace(
         paper,
         actor_lr=5e-4,
         critic_lr=5e-3,
+        ppo_epochs=10,
         num_minibatches=4,
         num_envs=8,
         rollout_length=250,
