@@ -78,7 +78,7 @@ def _trainer(cfg: ACPPOConfig) -> Trainer:
     """A Trainer whose env is reset and ready to ``collect`` (no run directory is written)."""
     trainer = Trainer(cfg, run_dir=os.devnull)  # never written: we do not call train()
     obs, _ = trainer.env.reset(seed=cfg.seed)
-    trainer._obs = trainer._padded(obs)
+    trainer._obs, trainer._state = trainer._padded(obs), trainer._env_state()
     return trainer
 
 
