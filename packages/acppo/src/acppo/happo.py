@@ -20,11 +20,11 @@ from typing import ClassVar, Literal
 import torch
 
 from acppo.algorithm import gradient_step, minibatches
-from acppo.ippo import baseline_presets
+from acppo.ippo import TASK_DEFAULTS, baseline_presets
 from acppo.ppo import BaselineConfig, PPOAlgorithm, clipped_surrogate, ratio_metrics
 from acppo.storage import Batch
 
-__all__ = ["HAPPO", "PRESETS", "HAPPOConfig", "update_factor"]
+__all__ = ["HAPPO", "PRESETS", "TASK_DEFAULTS", "HAPPOConfig", "update_factor"]
 
 
 @dataclass

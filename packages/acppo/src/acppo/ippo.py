@@ -12,9 +12,14 @@ import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
+from acppo.config import TASK_DEFAULTS as ACPPO_TASK_DEFAULTS
 from acppo.ppo import BaselineConfig, PPOAlgorithm
 
-__all__ = ["IPPO", "PRESETS", "IPPOConfig"]
+__all__ = ["IPPO", "PRESETS", "TASK_DEFAULTS", "IPPOConfig"]
+
+TASK_DEFAULTS = ACPPO_TASK_DEFAULTS
+"""The PPO baselines share ACPPO's per-task tuned defaults (the matrix game's batch layout, lr
+and std), so a comparison on a task differs only in the algorithm."""
 
 
 @dataclass

@@ -12,10 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
-from acppo.ippo import baseline_presets
+from acppo.ippo import TASK_DEFAULTS, baseline_presets
 from acppo.ppo import BaselineConfig, PPOAlgorithm
 
-__all__ = ["MAPPO", "PRESETS", "MAPPOConfig"]
+__all__ = ["MAPPO", "PRESETS", "TASK_DEFAULTS", "MAPPOConfig"]
 
 
 @dataclass
