@@ -28,13 +28,14 @@ from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
 from acppo.config import check_positive_floats, check_positive_ints
 from acppo.happo import HAPPO, HAPPOConfig, update_factor
-from acppo.ippo import baseline_presets
+from acppo.ippo import TASK_DEFAULTS, baseline_presets
 from acppo.networks import GaussianActor
 from acppo.storage import Batch
 
 __all__ = [
     "HATRPO",
     "PRESETS",
+    "TASK_DEFAULTS",
     "HATRPOConfig",
     "conjugate_gradient",
     "gaussian_kl",
