@@ -424,6 +424,14 @@ def test_agent_id_and_sharing_modes():
         make_mlp(4, 1, activation="gelu")
 
 
+def test_shared_network_with_agent_id_is_the_mlp_on_the_concatenated_one_hot():
+    torch.manual_seed(0)
+    for hidden in ((8,), (8, 8)):
+        net = AgentMLP(4, 3, n_agents=5, sharing="shared", hidden_sizes=hidden)
+        x = torch.randn(7, 2, 5, 4)
+        torch.testing.assert_close(net(x), net.net(append_agent_id(x, 5)))
+
+
 def test_advantage_net_is_mlp_on_concat():
     torch.manual_seed(0)
     a = AdvantageNet(3, 2)

@@ -99,3 +99,28 @@ def test_halfcheetah_acppo_ps_improves(tmp_path) -> None:
     )
     print(f"HalfCheetah 6x1 ACPPO-PS deterministic return: initial {before}, final {after}")
     assert after > before + CHEETAH_MARGIN, (before, after)
+
+
+# --------------------------------------------------------------------------------------------
+# The baselines (the baselines issue): each improves clearly on HalfCheetah 2x3 within 100k env
+# steps; on the matrix game MAPPO and HAPPO show a learning signal (their figures go to the docs).
+
+BASELINE_GAINS = {"ippo": 1114.0, "mappo": 2022.0, "happo": 1009.0, "hatrpo": 1355.0}
+"""Measured deterministic returns after 100k steps on HalfCheetah 2x3, seed 1, tuned presets
+(initial policy -0.2 for all); the test requires CHEETAH_MARGIN, under a third of the smallest."""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", sorted(BASELINE_GAINS))
+def test_halfcheetah_2x3_baseline_improves(tmp_path, algo) -> None:
+    before, after = _train(
+        tmp_path,
+        env="HalfCheetah",
+        agent_conf="2x3",
+        algo=algo,
+        seed=CHEETAH_SEED,
+        total_steps=CHEETAH_BUDGET,
+        eval_episodes=CHEETAH_EPISODES,
+    )
+    print(f"HalfCheetah 2x3 {algo} deterministic return: initial {before}, final {after}")
+    assert after > before + CHEETAH_MARGIN, (before, after)

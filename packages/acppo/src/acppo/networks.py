@@ -210,7 +210,13 @@ class AgentMLP(nn.Module):
                 f"expected [..., {self.n_agents}, {self.in_dim}], got {tuple(x.shape)}"
             )
         if self.agent_id:
-            x = append_agent_id(x, self.n_agents)
+            # Same function as self.net(append_agent_id(x)): the one-hot columns of the first
+            # layer's weight act as a per-agent bias, so the id costs nothing per sample (with
+            # the concatenation, the first matmul widens with the number of agents).
+            first = self.net[0]
+            w = first.weight
+            h = nn.functional.linear(x, w[:, : self.in_dim], first.bias) + w[:, self.in_dim :].T
+            return self.net[1:](h)
         return self.net(x)
 
 
