@@ -49,3 +49,52 @@ def bench(session: nox.Session) -> None:
     """Environment throughput benchmark (prints a table; asserts nothing)."""
     install(session)
     session.run("python", "benchmarks/env_throughput.py", *session.posargs)
+
+
+# Third-party MARL libraries that must consume our envs unpatched (tests/compat), pinned to the
+# latest releases that install on Python 3.11 beside torch 2.13 CPU (installed with TORCH, so pip
+# fails rather than swap torch). ray[rllib] pins gymnasium==1.2.2; our envs run on it.
+COMPAT = [
+    "supersuit==3.11.0",
+    "torchrl==0.14.1",  # brings tensordict 0.14.x
+    "tianshou==2.0.1",
+    "ray[rllib]==2.60.0",
+]
+
+
+@nox.session
+def compat(session: nox.Session) -> None:
+    """SuperSuit, TorchRL, RLlib, Tianshou and mamujoco_v1 user code on our envs (tests/compat)."""
+    install(session)
+    session.install(TORCH, *COMPAT)
+    session.run("pytest", "tests/compat", *session.posargs)
+
+
+@nox.session
+def reproduce(session: nox.Session) -> None:
+    """The sweep runner benchmarks/reproduce.py on its tiny grid with a local Ray instance."""
+    install(session)
+    # Pinned like the compat session's ray (installed with TORCH, so pip fails rather than swap
+    # torch); usage statistics off: nothing is sent anywhere.
+    session.install(TORCH, "ray[default]==2.60.0")
+    session.run(
+        "pytest",
+        "tests/acppo/test_reproduce.py",
+        *session.posargs,
+        env={"RAY_USAGE_STATS_ENABLED": "0"},
+    )
+
+
+@nox.session
+def ray(session: nox.Session) -> None:
+    """Rollouts on Ray actors (--workers N): tests/acppo/test_distributed.py on a local Ray."""
+    install(session)
+    # The acppo package's `ray` extra (ray[default]==2.60.0), installed with TORCH so pip fails
+    # rather than swap torch; usage statistics off: nothing is sent anywhere.
+    session.install(TORCH, "-e", "packages/acppo[ray]")
+    session.run(
+        "pytest",
+        "tests/acppo/test_distributed.py",
+        *session.posargs,
+        env={"RAY_USAGE_STATS_ENABLED": "0"},
+    )
