@@ -1,0 +1,227 @@
+"""The sweep runner ``benchmarks/reproduce.py`` on its ``tiny`` grid (matrix game, ACPPO-PS and
+MAPPO x 2 seeds, 20 iterations of 100 steps) with a local Ray instance.
+
+One Ray session covers everything that trains: three fresh runs; two runs interrupted beforehand
+(``Trainer.train(max_iterations=k)`` with the runner's config) that must end with the metrics of
+an uninterrupted run: one of the grid (the matrix game, whose vector env cannot be checkpointed
+mid-run, so the runner restarts it) and a tiny HalfCheetah run (resumed from its checkpoint);
+and one run that fails and must be reported without stopping the others. A second invocation of the CLI must skip the finished runs (without
+starting Ray) and leave their files untouched; the summary must write the CSVs and the plot,
+and redraw the plot from the CSVs alone.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray")
+pytest.importorskip("torch")
+pytest.importorskip("mujoco")
+pytest.importorskip("matplotlib")
+
+from acppo.trainer import TIMING_KEYS, Trainer  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:Converting a tensor with requires_grad=True to a scalar:UserWarning"
+)
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "reproduce.py"
+# A MuJoCo run of a few seconds: 2 envs x 20 steps per iteration, episodes of 30 steps.
+TINY_MUJOCO = (
+    ("critic_epochs", 1),
+    ("eval_episodes", 2),
+    ("hidden_sizes", (16,)),
+    ("max_cycles", 30),
+    ("num_envs", 2),
+    ("num_minibatches", 2),
+    ("ppo_epochs", 2),
+    ("rollout_length", 20),
+)
+
+
+@pytest.fixture(scope="module")
+def reproduce():
+    spec = importlib.util.spec_from_file_location("reproduce", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["reproduce"] = module
+    spec.loader.exec_module(module)
+    yield module
+    sys.modules.pop("reproduce", None)
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def reproducible(rows: list[dict[str, str]]) -> list[dict[str, str]]:
+    return [{k: v for k, v in row.items() if k not in TIMING_KEYS} for row in rows]
+
+
+def snapshot(directories: list[Path]) -> dict[str, tuple[int, bytes]]:
+    """Every file under the run directories: modification time and contents."""
+    return {
+        str(p): (p.stat().st_mtime_ns, p.read_bytes())
+        for d in directories
+        for p in sorted(d.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_grids_are_the_issues(reproduce):
+    """The experiments' sizes, the run names, and the configs the runner builds."""
+    count = {name: len(reproduce.expand(name)) for name in reproduce.EXPERIMENTS}
+    # matrix: 4 algos x 5 seeds; mujoco: 4 tasks x 5 algos x 3 seeds + 2 x 2 x 3 + 4 paper runs;
+    # epochs: 5 values x 3 seeds; tiny: 2 x 2.
+    assert count == {"matrix": 20, "mujoco": 76, "epochs": 15, "tiny": 4}
+    runs = reproduce.expand("epochs", total_steps=20_000, seeds=[7])
+    assert [r.name for r in runs][:2] == [
+        "HalfCheetah-6x1__acppo-ps__tuned__ppo_epochs=5__20k__s7",
+        "HalfCheetah-6x1__acppo-ps__tuned__ppo_epochs=10__20k__s7",
+    ]
+    cfg = reproduce.build_config(runs[1])
+    assert (cfg.env, cfg.agent_conf, cfg.ppo_epochs, cfg.total_steps, cfg.seed) == (
+        "HalfCheetah",
+        "6x1",
+        10,
+        20_000,
+        7,
+    )
+    assert (cfg.torch_threads, cfg.num_threads, cfg.progress) == (1, 1, False)
+    paper = [r for r in reproduce.expand("mujoco") if r.preset == "paper"]
+    assert {r.algo for r in paper} == {"acppo-ps"} and len(paper) == 4
+    only = reproduce.expand("mujoco", only_algos=["maddpg"])
+    assert {r.task for r in only} == {"HalfCheetah-6x1", "Walker2d-2x3"}
+
+
+def test_sweep_resume_skip_and_summary(reproduce, tmp_path, capsys, monkeypatch):
+    root = tmp_path / "tiny"
+    runs = reproduce.expand("tiny")
+    assert len(runs) == 4 and {r.algo for r in runs} == {"acppo-ps", "mappo"}
+    dirs = [reproduce.run_dir(root, r) for r in runs]
+
+    # Interrupted runs (Trainer.train(max_iterations=k) with the runner's config), and the same
+    # runs uninterrupted elsewhere: a grid run of the matrix game, whose vector env cannot be
+    # checkpointed mid-run (the runner restarts it), and a MuJoCo run (resumed exactly).
+    mujoco = reproduce.Run("HalfCheetah-6x1", "acppo-ps", "tuned", 1, 5 * 40, TINY_MUJOCO)
+    interrupted = {runs[3]: 10, mujoco: 2}
+    for run, k in interrupted.items():
+        cfg = reproduce.build_config(run)
+        partial = Trainer(cfg, reproduce.run_dir(root, run)).train(max_iterations=k)
+        assert partial == {"iteration": k, "complete": False}
+        Trainer(cfg, tmp_path / "reference" / run.name).train()
+
+    reproduce.dry_run([*runs, mujoco], root)
+    listing = capsys.readouterr().out
+    assert f"partial   {runs[3].name}" in listing and f"partial   {mujoco.name}" in listing
+    assert "3 new, 2 partial" in listing
+
+    # One Ray session: the grid, the MuJoCo run and a run that fails inside its Ray task.
+    broken = reproduce.Run("NoSuchRobot-2x2", "mappo", "tuned", 1, 2000, runs[0].overrides)
+    results = reproduce.sweep([*runs, mujoco, broken], root, num_cpus=1)
+    outcomes = {r["run"]: r["outcome"] for r in results}
+    assert outcomes == {
+        runs[0].name: "finished",
+        runs[1].name: "finished",
+        runs[2].name: "finished",
+        # "resumed" once the matrix game's vector env can save its state.
+        runs[3].name: outcomes[runs[3].name],
+        mujoco.name: "resumed",
+        broken.name: "failed",
+    }
+    assert outcomes[runs[3].name] in ("restarted", "resumed")
+    assert results[4]["resumed_from"] == 2
+    assert "NoSuchRobot" in results[5]["error"]
+    out = capsys.readouterr().out
+    assert f"FAILED {broken.name}" in out and "1 failed" in out
+    assert not (root / broken.name / "eval.json").exists()
+    for d in dirs:
+        assert (d / "eval.json").exists() and (d / "learning_curve.png").exists()
+
+    # The interrupted runs end exactly where the uninterrupted ones do.
+    for run in interrupted:
+        done, reference = reproduce.run_dir(root, run), tmp_path / "reference" / run.name
+        assert reproducible(read_csv(done / "metrics.csv")) == reproducible(
+            read_csv(reference / "metrics.csv")
+        ), run.name
+        assert json.loads((done / "eval.json").read_text()) == json.loads(
+            (reference / "eval.json").read_text()
+        ), run.name
+
+    # A second invocation (the CLI, as a user would) skips everything without starting Ray.
+    shutil.rmtree(root / broken.name)
+    shutil.rmtree(reproduce.run_dir(root, mujoco))
+    before = snapshot(dirs)
+
+    def no_ray(*args, **kwargs):
+        raise AssertionError("ray.init called although every run is finished")
+
+    monkeypatch.setattr(ray, "init", no_ray)
+    assert reproduce.main(["--experiment", "tiny", "--root", str(root)]) == 0
+    out = capsys.readouterr().out
+    for run in runs:
+        assert f"skipped (finished): {run.name}" in out
+    assert "4 runs: 0 finished, 0 resumed, 0 restarted, 4 skipped, 0 failed" in out
+    assert snapshot(dirs) == before
+
+    # The summary (also written by that invocation): one row per algorithm, over both seeds.
+    summary = read_csv(root / "summary.csv")
+    assert [(r["task"], r["algo"], r["preset"], r["seeds"]) for r in summary] == [
+        ("matrix_game", "acppo-ps", "tuned", "2"),
+        ("matrix_game", "mappo", "tuned", "2"),
+    ]
+    for row, pair in zip(summary, (dirs[:2], dirs[2:])):
+        means = [json.loads((d / "eval.json").read_text())["mean_return"] for d in pair]
+        assert float(row["eval_mean_return"]) == pytest.approx(sum(means) / 2)
+        assert float(row["eval_std_return"]) == pytest.approx(abs(means[0] - means[1]) / 2)
+        assert row["env_steps"] == row["total_steps"] == "2000"
+        assert float(row["wall_clock_s"]) > 0
+    curves = read_csv(root / "curves.csv")
+    assert len(curves) == 2 * 20  # every iteration ends episodes of the one-step game
+    first = [r for r in curves if r["algo"] == "mappo"][0]
+    seeds = [read_csv(d / "metrics.csv")[0]["charts/recent_return"] for d in dirs[2:]]
+    assert first["global_step"] == "100"
+    assert float(first["mean_return"]) == pytest.approx(sum(map(float, seeds)) / 2)
+    png = root / "matrix_game.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    # --from-csv redraws the plot from the two CSVs, without any run directory.
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    for name in ("summary.csv", "curves.csv"):
+        shutil.copy(root / name, docs / name)
+    assert reproduce.main(["--root", str(docs), "--from-csv"]) == 0
+    assert (docs / "matrix_game.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = capsys.readouterr().out
+    assert (
+        "| matrix_game | acppo-ps | tuned |" in table and "| matrix_game | mappo | tuned |" in table
+    )
+
+
+def test_wall_clock_sums_the_sittings(reproduce):
+    rows = [{"time/elapsed": str(t)} for t in (1.0, 2.0, 3.0, 0.5, 1.5, "nan")]
+    assert reproduce.wall_clock(rows) == pytest.approx(4.5)
+    assert math.isclose(reproduce.wall_clock([]), 0.0)
+
+
+def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
+    """A run directory made with another config is a failure to report, not a run to resume;
+    no Ray is needed to find that out."""
+    run = reproduce.expand("tiny")[0]
+    directory = reproduce.run_dir(tmp_path, run)
+    directory.mkdir(parents=True)
+    fields = reproduce.build_config(run).__dict__ | {"actor_lr": 0.123}
+    (directory / "config.json").write_text(json.dumps(fields))
+    results = reproduce.sweep([run], tmp_path)
+    assert results[0]["outcome"] == "failed" and "actor_lr" in results[0]["error"]
+    assert sorted(p.name for p in directory.iterdir()) == ["config.json"]
+    assert reproduce.main(["--experiment", "tiny", "--root", str(tmp_path), "--dry-run"]) == 0
+    assert f"mismatch  {run.name}" in capsys.readouterr().out
