@@ -402,7 +402,13 @@ def plot_learning_curve(run_dir: Path) -> Path | None:
     ax.plot(steps, returns)
     ax.set_xlabel("env steps")
     ax.set_ylabel("episodic return (last 20 episodes)")
-    ax.set_title(run_dir.name)
+    title = run_dir.name
+    config_path = run_dir / "config.json"
+    if config_path.exists():
+        c = json.loads(config_path.read_text())
+        task = c["env"] if c["env"] == "matrix_game" else f"{c['env']} {c['agent_conf']}"
+        title = f"{task}, {c['algo']}, seed {c['seed']}, {c['total_steps']:,} steps"
+    ax.set_title(title)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     out = run_dir / "learning_curve.png"
