@@ -124,3 +124,35 @@ def test_halfcheetah_2x3_baseline_improves(tmp_path, algo) -> None:
     )
     print(f"HalfCheetah 2x3 {algo} deterministic return: initial {before}, final {after}")
     assert after > before + CHEETAH_MARGIN, (before, after)
+
+
+MATRIX_BASELINE_SIGNAL = 0.2
+"""Learning signal required of MAPPO and HAPPO on the matrix game: the mean greedy return over
+the seeds rises by this much over the initial policies' (the paper reports MAPPO failing to reach
+the optimum; the figures below go to docs/results.md)."""
+MATRIX_BASELINE_MEASURED = {
+    "mappo": "0.52 / 0.41 / 0.49 / 0.46 / 0.42",
+    "happo": "0.60 / 0.63 / 0.54 / 0.61 / 0.61",
+}
+"""Greedy returns after 200k steps, seeds 1-5, tuned preset + the matrix game task defaults
+(initial policies 0.0, HAPPO seed 1 0.11). ACPPO-PS reaches 1.25 - 2.80 on the same seeds."""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["mappo", "happo"])
+def test_matrix_game_baseline_learning_signal(tmp_path, algo) -> None:
+    results = {
+        seed: _train(
+            tmp_path / f"seed{seed}",
+            env="matrix_game",
+            algo=algo,
+            seed=seed,
+            total_steps=MATRIX_BUDGET,
+            eval_episodes=8,
+        )
+        for seed in MATRIX_SEEDS
+    }
+    print(f"{algo} matrix game (initial, final) per seed: {results}")
+    before = sum(b for b, _ in results.values()) / len(results)
+    after = sum(a for _, a in results.values()) / len(results)
+    assert after > before + MATRIX_BASELINE_SIGNAL, results
