@@ -179,3 +179,75 @@ def test_unstable_simulation_truncates_with_flag():
     assert infos["agent_0"]["unstable"] is True
     assert all(np.isfinite(o).all() for o in obs.values())
     assert np.isfinite(rewards["agent_0"])
+
+
+# -- mamujoco_v1 names: max_episode_steps, gym_env, the state / observation mappings -----------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"max_episode_steps": 30, "max_cycles": 20}, r"max_cycles=20 and max_episode_steps=30"),
+        ({"max_episode_steps": 0}, r"max_episode_steps must be an int >= 1"),
+        ({"max_episode_steps": 10, "max_cycles": 0}, r"max_cycles must be an int >= 1"),
+        ({"gym_env": object()}, r"gym_env is not supported"),
+    ],
+)
+def test_mamujoco_v1_constructor_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        parallel_env("HalfCheetah", "2x3", **kwargs)
+
+
+def test_max_episode_steps_alias_in_the_vector_env():
+    from mamujoco_pz import vector_env
+
+    assert vector_env("Hopper", "3x1", num_envs=1, max_episode_steps=7).max_cycles == 7
+    with pytest.raises(ValueError, match=r"max_cycles=5 and max_episode_steps=7 differ"):
+        vector_env("Hopper", "3x1", num_envs=1, max_cycles=5, max_episode_steps=7)
+
+
+def test_state_mapping_errors(env):
+    obs = env.map_global_state_to_local_observations(env.state())
+    with pytest.raises(ValueError, match=r"state must have shape \(\.\.\., 17\)"):
+        env.map_global_state_to_local_observations(np.zeros(16))
+    with pytest.raises(ValueError, match=r"missing: \['agent_1'\], unknown: \[\]"):
+        env.map_local_observations_to_global_state({"agent_0": obs["agent_0"]})
+    with pytest.raises(ValueError, match=r"observation of agent_1 must have shape \(12,\)"):
+        env.map_local_observations_to_global_state({**obs, "agent_1": obs["agent_1"][:5]})
+    with pytest.raises(ValueError, match=r"must be a dict"):
+        env.map_local_observations_to_global_state([obs["agent_0"], obs["agent_1"]])
+    # Both agents observe the global coordinates: they must agree.
+    bad = {**obs, "agent_1": obs["agent_1"].copy()}
+    bad["agent_1"][-1] += 1.0
+    with pytest.raises(ValueError, match=r"given different values by the observations of"):
+        env.map_local_observations_to_global_state(bad)
+
+
+def test_state_entries_no_agent_observes():
+    env = parallel_env("ManyAgentSwimmer", "4x2")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"are in no agent's observation"):
+        env.map_local_observations_to_global_state(obs)
+
+
+def test_observation_entries_outside_the_state():
+    env = parallel_env("Reacher", "2x1")  # agent_1 observes the fingertip's z distance
+    obs, _ = env.reset(seed=0)
+    match = r"agent_1 \(1: fingertip_dist\[2\]\) contain entries that are not part of the state"
+    with pytest.raises(ValueError, match=match):
+        env.map_global_state_to_local_observations(env.state())
+    with pytest.raises(ValueError, match=match):
+        env.map_local_observations_to_global_state(obs)
+
+
+def test_vector_env_state_mapping():
+    from mamujoco_pz import vector_env
+
+    venv = vector_env("HalfCheetah", "2x3", num_envs=3)
+    obs, _ = venv.reset(seed=0)
+    np.testing.assert_array_equal(venv.map_local_observations_to_global_state(obs), venv.state())
+    local = venv.map_global_state_to_local_observations(venv.state())
+    for a in venv.possible_agents:
+        np.testing.assert_array_equal(local[a], obs[a])
+    with pytest.raises(ValueError, match=r"observation of agent_1 must have shape \(3, 12\)"):
+        venv.map_local_observations_to_global_state({**obs, "agent_1": obs["agent_1"][:2]})

@@ -46,12 +46,17 @@ def _clip(source: str, bound: float) -> tuple[str, DerivedFn]:
     return source, lambda get: np.clip(get(source), -bound, bound)
 
 
+CLIPPED: dict[str, tuple[str, float]] = {
+    "qvel_clip10": ("qvel", 10.0),
+    "cfrc_ext_clip1": ("cfrc_ext", 1.0),
+    "cinert_clip1": ("cinert", 1.0),
+    "cvel_clip1": ("cvel", 1.0),
+}
+"""The clipped channels: name -> (raw field, bound); the values are the field's in [-bound, bound]."""
+
 # Derived channels every robot may use: name -> (the raw field it reads, function).
 COMMON_DERIVED: dict[str, tuple[str, DerivedFn]] = {
-    "qvel_clip10": _clip("qvel", 10.0),
-    "cfrc_ext_clip1": _clip("cfrc_ext", 1.0),
-    "cinert_clip1": _clip("cinert", 1.0),
-    "cvel_clip1": _clip("cvel", 1.0),
+    **{name: _clip(src, bound) for name, (src, bound) in CLIPPED.items()},
     "qpos_sin": ("qpos", lambda get: np.sin(get("qpos"))),
     "qpos_cos": ("qpos", lambda get: np.cos(get("qpos"))),
 }
@@ -127,6 +132,62 @@ class FeatureLayout:
                 raise ValueError(f"index {idx} out of range for channel {ch!r} of size {size}")
             out[i] = self._offsets[ch] + idx % size
         return out
+
+    def ref(self, i: int) -> Ref:
+        """The reference ``(channel, index)`` of entry ``i`` of the feature vector (the inverse
+        of :meth:`index`, for messages)."""
+        if not 0 <= i < self.size:
+            raise ValueError(f"feature index {i} out of range for a layout of size {self.size}")
+        for ch in reversed(self.channels):
+            if i >= self._offsets[ch]:
+                return ch, int(i - self._offsets[ch])
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def canonical(self) -> np.ndarray:
+        """``out[f]``: the first feature index whose channel holds the same values as ``f``'s.
+
+        Channels are compared by evaluating them on one synthetic input spanning many scales
+        (e.g. a robot's ``cfrc_ext`` clipped to its default ``contact_force_range`` of
+        [-1, 1] is ``cfrc_ext_clip1``); a channel that cannot be evaluated there equals only
+        itself.
+        """
+        rng = np.random.default_rng(0)
+        probe: dict[str, np.ndarray] = {}
+
+        def get(name: str) -> np.ndarray:
+            if name not in probe:
+                if name not in RAW_SIZES:
+                    raise KeyError(name)
+                n = self._sizes[name]
+                probe[name] = rng.standard_normal((2, n)) * 10.0 ** rng.uniform(-3, 3, (2, n))
+            return probe[name]
+
+        out = np.arange(self.size, dtype=np.intp)
+        seen: dict[tuple[int, bytes], str] = {}
+        for ch in self.channels:
+            try:
+                fn = self._derived_fns.get(ch)
+                values = np.asarray(get(ch) if fn is None else fn(get), dtype=np.float64)
+            except Exception:  # noqa: BLE001 - a channel the probe cannot evaluate: itself only
+                continue
+            key = (self._sizes[ch], values.tobytes())
+            first = seen.setdefault(key, ch)
+            if first != ch:
+                start, size = self._offsets[ch], self._sizes[ch]
+                out[start : start + size] = self._offsets[first] + np.arange(size)
+        return out
+
+    def clipped_from(self) -> tuple[np.ndarray, np.ndarray]:
+        """For entries of a clipped channel (:data:`CLIPPED`) whose raw field is also in the
+        layout: ``(raw feature index, bound)``; other entries: ``(themselves, inf)``."""
+        raw = np.arange(self.size, dtype=np.intp)
+        bound = np.full(self.size, np.inf)
+        for ch, (src, b) in CLIPPED.items():
+            if ch in self._offsets and src in self._offsets:
+                start, size = self._offsets[ch], self._sizes[ch]
+                raw[start : start + size] = self._offsets[src] + np.arange(size)
+                bound[start : start + size] = b
+        return raw, bound
 
     def builder(self, raw: Callable[[str], np.ndarray], stable: bool) -> Callable[[], np.ndarray]:
         """A zero-argument :meth:`build` bound to one source of raw fields.

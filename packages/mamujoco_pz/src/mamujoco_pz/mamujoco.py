@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium
+import mujoco
 import numpy as np
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
@@ -67,7 +68,18 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
     | ``global_categories`` | ``("qpos", "qvel")`` | categories of the global joints |
     | ``render_mode`` | None | ``"human"``, ``"rgb_array"`` or ``"depth_array"`` |
     | ``max_cycles`` | v5 limit | episode length before truncation |
+    | ``max_episode_steps`` | None | ``mamujoco_v1``'s name for ``max_cycles`` (it passes it on to ``gymnasium.make``); giving both with different values is an error |
+    | ``gym_env`` | None | ``mamujoco_v1``'s third-party ``MujocoEnv`` to factorize: only None is accepted (we simulate our robots ourselves; use ``xml_file`` / task parameters and ``agent_factorization``) |
     | ``**kwargs`` | robot's | v5 task parameters (``ctrl_cost_weight``, ``reset_noise_scale``, ...) and ``width``, ``height``, ``camera_id``, ``camera_name``, ``default_camera_config`` for rendering |
+
+    ## ``mamujoco_v1`` attributes
+    | attribute | what |
+    |-----------|------|
+    | ``agent_action_partitions`` | per agent, a tuple of its joints (:class:`~mamujoco_pz.graph.Joint`, with ``.label``) in action order (``partition``: the labels) |
+    | ``single_agent_env`` | a read-only :class:`SingleAgentView`: the global ``action_space`` / ``observation_space``, ``unwrapped.model`` / ``unwrapped.data`` |
+    | ``map_global_state_to_local_observations(state)`` | ``{agent: obs}`` gathered from a ``state()`` |
+    | ``map_local_observations_to_global_state(obs)`` | the ``state()`` the observations come from |
+    | ``map_global_action_to_local_actions``, ``map_local_actions_to_global_action`` | the single-agent action ``[nu]`` split into the agents' and back |
 
     ## Version History
     - v0: initial release.
@@ -145,6 +157,13 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self._rng, self._seed = seeding.np_random(None)
         self._features = np.zeros((1, layout.size))
         self._steps = 0
+        self._single_agent_view = SingleAgentView(self)
+
+    @property
+    def single_agent_env(self) -> SingleAgentView:
+        """``mamujoco_v1``'s single-agent env: here a read-only view of this env's simulation
+        (global spaces, ``model``, ``data``), see :class:`SingleAgentView`."""
+        return self._single_agent_view
 
     # -- PettingZoo API ------------------------------------------------------------------------
 
@@ -333,10 +352,77 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         finally:
             self.agents = saved
 
+    def map_global_state_to_local_observations(self, state: Any) -> dict[str, np.ndarray]:
+        """The agents' observations gathered from a global state (a ``state()``, the v5
+        observation): ``{agent: state[agent's observation indices]}``.
+
+        Raises:
+            ValueError: when ``state`` is not of shape ``(state_dim,)`` (or ``(..., state_dim)``),
+                or an agent observes entries that are not part of the state (e.g. a category
+                the v5 observation leaves out), which cannot be computed from it.
+        """
+        return self.task.local_observations_from_state(state)
+
+    def map_local_observations_to_global_state(self, observations: Mapping[str, Any]) -> np.ndarray:
+        """The global state (``state()``) assembled from the agents' observations.
+
+        Raises:
+            ValueError: when an observation is missing or misshapen, an entry of the state is in
+                no agent's observation, two observations give an entry different values, or an
+                agent observes entries that are not part of the state.
+        """
+        return self.task.state_from_local_observations(observations)
+
     def __repr__(self) -> str:
         return (
             f"MaMuJoCoEnv({self.scenario!r}, {self.agent_conf!r}, agent_obsk={self.agent_obsk!r})"
         )
+
+
+class SingleAgentView:
+    """``env.single_agent_env``: a read-only view of a :class:`MaMuJoCoEnv`'s simulation as the
+    single-agent robot, where ``mamujoco_v1`` keeps the Gymnasium v5 env it wraps.
+
+    This is not a Gymnasium env and not a second simulation (it has no ``reset`` or ``step``):
+    it exposes what code written for ``mamujoco_v1`` reads from ``single_agent_env``:
+
+    - ``action_space``: the ``Box`` of every actuator in actuator order (``ctrlrange``,
+      float32), the space of :meth:`MaMuJoCoEnv.map_local_actions_to_global_action`;
+    - ``observation_space``: the env's ``state_space`` (the v5 observation, ``state()``);
+    - ``unwrapped``: the view itself, so ``single_agent_env.unwrapped.data`` works;
+    - ``model``, ``data``: the env's own ``MjModel`` and ``MjData``. They are live: reading
+      ``data`` reads the simulation the agents act in, and writing to it changes that simulation
+      (as it does in ``mamujoco_v1``; here ``state()`` and the observations follow at the next
+      ``step`` or ``reset``).
+    """
+
+    __slots__ = ("_env",)
+
+    def __init__(self, env: MaMuJoCoEnv) -> None:
+        self._env = env
+
+    @property
+    def action_space(self) -> gymnasium.spaces.Box:
+        return self._env.task.global_action_space
+
+    @property
+    def observation_space(self) -> gymnasium.spaces.Box:
+        return self._env.state_space
+
+    @property
+    def unwrapped(self) -> SingleAgentView:
+        return self
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self._env.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._env._sim.datas[0]
+
+    def __repr__(self) -> str:
+        return f"SingleAgentView({self._env!r})"
 
 
 def parallel_env(

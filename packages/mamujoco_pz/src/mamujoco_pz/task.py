@@ -51,6 +51,17 @@ class CompiledTask:
         act_dims: Each agent's action size.
         rne_post_constraint: Whether ``cfrc_ext`` must be computed after every step.
         observation_spaces, action_spaces, state_space: The spaces of one copy.
+        action_partitions: The :class:`~mamujoco_pz.graph.Joint` objects each agent drives, in
+            the order of its action vector (``partition`` holds their labels).
+        global_action_space: The Box of ``ctrl`` (every actuator, in actuator order).
+        obs_state_index: For each entry of ``obs_index``, its position in the state, or -1
+            when the entry is not part of the state.
+        obs_state_bound: For each entry of ``obs_index``: inf, or the bound the state clips it
+            to (a raw quantity the state holds clipped).
+        state_from_obs: For each entry of the state, the first position in ``obs_index`` that
+            observes it, or -1 when no agent observes it.
+        state_bound: For each entry of the state: inf, or the bound to clip its observed value
+            to.
     """
 
     scenario: str
@@ -73,6 +84,110 @@ class CompiledTask:
     observation_spaces: dict[str, gymnasium.spaces.Box]
     action_spaces: dict[str, gymnasium.spaces.Box]
     state_space: gymnasium.spaces.Box
+    action_partitions: list[tuple[Joint, ...]]
+    global_action_space: gymnasium.spaces.Box
+    obs_state_index: np.ndarray
+    obs_state_bound: np.ndarray
+    state_from_obs: np.ndarray
+    state_bound: np.ndarray
+
+    # -- the state <-> observation mappings of mamujoco_v1 (gathers over precomputed indices) --
+
+    def local_observations_from_state(self, state: Any) -> dict[str, np.ndarray]:
+        """Each agent's observation, gathered from a state ``[..., state_dim]``.
+
+        Raises:
+            ValueError: when ``state`` has the wrong last dimension, or an agent observes
+                entries that are not part of the state (they cannot be computed from it).
+        """
+        state = np.asarray(state)
+        n = self.state_space.shape[0]
+        if state.ndim == 0 or state.shape[-1] != n:
+            raise ValueError(f"state must have shape (..., {n}), got {state.shape}")
+        self._check_observations_in_state("so they cannot be computed from the state")
+        flat = state[..., self.obs_state_index]
+        return {a: flat[..., s] for a, s in zip(self.possible_agents, self.obs_slices)}
+
+    def state_from_local_observations(self, observations: Mapping[str, Any]) -> np.ndarray:
+        """The state ``[..., state_dim]`` the agents' observations ``{agent: [..., obs_dim]}``
+        come from, each entry taken from an agent that observes it.
+
+        Raises:
+            ValueError: when an agent's observation is missing or of the wrong shape, an agent
+                observes entries that are not part of the state, an entry of the state is
+                observed by no agent, or two observations give one entry different values.
+        """
+        if not isinstance(observations, Mapping):
+            raise ValueError(
+                f"observations must be a dict {{agent: array}}, got {type(observations).__name__}"
+            )
+        agents = self.possible_agents
+        if len(observations) != len(agents) or any(a not in observations for a in agents):
+            missing = [a for a in agents if a not in observations]
+            unknown = [a for a in observations if a not in agents]
+            raise ValueError(
+                f"observations must give exactly one observation per agent {agents}; "
+                f"missing: {missing}, unknown: {unknown}"
+            )
+        parts = [np.asarray(observations[a]) for a in agents]
+        lead = parts[0].shape[:-1]
+        for a, x in zip(agents, parts):
+            d = self.observation_spaces[a].shape[0]
+            if x.ndim == 0 or x.shape[-1] != d or x.shape[:-1] != lead:
+                raise ValueError(
+                    f"observation of {a} must have shape {(*lead, d)} (the leading shape of "
+                    f"{agents[0]}'s), got {x.shape}"
+                )
+        self._check_observations_in_state("so the state cannot be assembled from them")
+        uncovered = np.flatnonzero(self.state_from_obs < 0)
+        if len(uncovered):
+            raise ValueError(
+                f"entries {uncovered.tolist()} of the state ({self._describe_state(uncovered)}) "
+                "are in no agent's observation, so the state cannot be assembled from the "
+                "observations"
+            )
+        flat = np.concatenate(parts, axis=-1)
+        state = flat[..., self.state_from_obs]
+        np.clip(state, -self.state_bound, self.state_bound, out=state)
+        # Every entry must agree with the value the state took for it (the doubly defined).
+        again = state[..., self.obs_state_index]
+        given = np.clip(flat, -self.obs_state_bound, self.obs_state_bound)
+        conflict = (again != given) & ~(np.isnan(again) & np.isnan(given))
+        if conflict.any():
+            where = np.flatnonzero(conflict.reshape(-1, flat.shape[-1]).any(axis=0))
+            entries = np.unique(self.obs_state_index[where])
+            starts = [s.start for s in self.obs_slices]
+            who = [agents[i] for i in np.unique(np.searchsorted(starts, where, "right") - 1)]
+            raise ValueError(
+                f"entries {entries.tolist()} of the state ({self._describe_state(entries)}) are "
+                f"given different values by the observations of {who}"
+            )
+        return state
+
+    def _check_observations_in_state(self, consequence: str) -> None:
+        outside = self.obs_state_index < 0
+        if not outside.any():
+            return
+        problems = []
+        for agent, s in zip(self.possible_agents, self.obs_slices):
+            idx = self.obs_index[s][outside[s]]
+            if len(idx):
+                refs = [self.layout.ref(int(i)) for i in idx]
+                shown = ", ".join(f"{ch}[{j}]" for ch, j in refs[:6])
+                more = f" and {len(refs) - 6} more" if len(refs) > 6 else ""
+                problems.append(f"{agent} ({len(refs)}: {shown}{more})")
+        raise ValueError(
+            "the observations of "
+            + "; ".join(problems)
+            + " contain entries that are not part of the state (the Gymnasium v5 observation, "
+            f"state()), {consequence}; observe only categories the state contains "
+            "(local_categories / global_categories), or use agent_obsk=None"
+        )
+
+    def _describe_state(self, positions: np.ndarray) -> str:
+        refs = [self.layout.ref(int(self.state_index[p])) for p in positions[:6]]
+        more = f" and {len(positions) - 6} more" if len(positions) > 6 else ""
+        return ", ".join(f"{ch}[{j}]" for ch, j in refs) + more
 
 
 def adopt(view: Any, task: CompiledTask) -> None:
@@ -84,6 +199,8 @@ def adopt(view: Any, task: CompiledTask) -> None:
     view.state_space = task.state_space
     view.max_cycles = task.max_cycles
     view.partition = task.partition  # the joint names each agent drives, in action order
+    # mamujoco_v1's name: the joint objects (with ``.label``) each agent drives, in action order
+    view.agent_action_partitions = task.action_partitions
 
 
 def compile_task(
@@ -94,13 +211,37 @@ def compile_task(
     local_categories: Sequence[Sequence[str]] | None = None,
     global_categories: Sequence[str] | None = None,
     max_cycles: int | None = None,
+    *,
+    max_episode_steps: int | None = None,
+    gym_env: Any = None,
     **kwargs: Any,
 ) -> CompiledTask:
     """Validate the arguments of a Multi-Agent MuJoCo env and compile its task.
 
+    ``max_episode_steps`` is ``mamujoco_v1``'s name for ``max_cycles`` (it passes it on to
+    ``gymnasium.make``); ``gym_env`` is accepted only as None, its ``mamujoco_v1`` default.
+
     Raises:
         ValueError: naming the argument that is wrong and what is allowed.
     """
+    if gym_env is not None:
+        raise ValueError(
+            "gym_env is not supported: mamujoco_pz simulates its robots itself rather than "
+            "wrapping a Gymnasium env; pass the scenario name with the v5 task parameters as "
+            "keyword arguments (e.g. xml_file=..., ctrl_cost_weight=...) and, for a custom "
+            "partition, agent_factorization=..."
+        )
+    cycles_name = "max_cycles"
+    if max_episode_steps is not None:
+        _check_cycles("max_episode_steps", max_episode_steps)
+        if max_cycles is not None:
+            _check_cycles("max_cycles", max_cycles)
+            if max_cycles != max_episode_steps:
+                raise ValueError(
+                    f"max_cycles={max_cycles!r} and max_episode_steps={max_episode_steps!r} "
+                    "differ; max_episode_steps is mamujoco_v1's name for max_cycles: give one"
+                )
+        max_cycles, cycles_name = max_episode_steps, "max_episode_steps"
     scenario = canonical_scenario(scenario)
     if agent_obsk is not None and (
         isinstance(agent_obsk, bool) or not isinstance(agent_obsk, int) or agent_obsk < 0
@@ -113,8 +254,8 @@ def compile_task(
     model = robot.model(params)
     possible_agents = [f"agent_{i}" for i in range(len(parts))]
     cycles = robot.max_episode_steps if max_cycles is None else max_cycles
-    if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
-        raise ValueError(f"max_cycles must be an int >= 1, got {max_cycles!r}")
+    _check_cycles(cycles_name, cycles)
+    cycles = int(cycles)
 
     # Observations: feature references per agent, compiled to index arrays.
     state_refs = robot.state_refs(model, params)
@@ -141,6 +282,12 @@ def compile_task(
     act_ids = [np.array([j.act for j in p], dtype=np.intp) for p in parts]
     perm = np.argsort(np.concatenate(act_ids))
     low, high = model.actuator_ctrlrange.astype(np.float32).T
+
+    state_index = layout.index(state_refs)
+    flat_obs = np.concatenate(obs_index)
+    obs_state_index, obs_state_bound, state_from_obs, state_bound = _state_mapping(
+        layout, state_index, flat_obs
+    )
     return CompiledTask(
         scenario=scenario,
         agent_conf=agent_conf,
@@ -153,8 +300,8 @@ def compile_task(
         max_cycles=cycles,
         local_categories=cats,
         layout=layout,
-        state_index=layout.index(state_refs),
-        obs_index=np.concatenate(obs_index),
+        state_index=state_index,
+        obs_index=flat_obs,
         obs_slices=[slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])],
         ctrl_from_flat=None if np.array_equal(perm, np.arange(len(perm))) else perm,
         act_dims=[len(a) for a in act_ids],
@@ -168,7 +315,65 @@ def compile_task(
             for agent, ids in zip(possible_agents, act_ids)
         },
         state_space=gymnasium.spaces.Box(-np.inf, np.inf, (len(state_refs),), np.float64),
+        action_partitions=[tuple(p) for p in parts],
+        global_action_space=gymnasium.spaces.Box(low, high, dtype=np.float32),
+        obs_state_index=obs_state_index,
+        obs_state_bound=obs_state_bound,
+        state_from_obs=state_from_obs,
+        state_bound=state_bound,
     )
+
+
+def _state_mapping(
+    layout: FeatureLayout, state_index: np.ndarray, obs_index: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where each observed entry sits in the state and back (see :class:`CompiledTask`).
+
+    Entries match when their channels hold the same values (:meth:`FeatureLayout.canonical`).
+    As in ``mamujoco_v1``, a raw quantity observed by an agent also matches its clipped
+    version in the state (Walker2d's velocities: the v5 observation clips them to [-10, 10],
+    the agents observe them as they are): the state is then the clipped observation (exact),
+    and the observation gathered from the state is exact while the quantity is within bounds.
+    """
+    canon = layout.canonical()
+    obs_key, state_key = canon[obs_index], canon[state_index]
+    obs_pos = _first_positions(state_key, layout.size)[obs_key]
+    state_src = _first_positions(obs_key, layout.size)[state_key]
+    raw, bound = layout.clipped_from()
+    raw_of = canon[raw]  # raw_of[c]: the (canonical) raw entry of a canonical clipped entry c
+    obs_bound = np.full(len(obs_index), np.inf)
+    state_bound = np.full(len(state_index), np.inf)
+    # Observed raw entries missing from the state: their clipped version in the state.
+    lost = np.flatnonzero(obs_pos < 0)
+    if len(lost):
+        clipped = state_key[bound[state_key] < np.inf]
+        by_raw = np.full(layout.size, -1, dtype=np.intp)
+        by_raw[raw_of[clipped]] = clipped
+        target = by_raw[obs_key[lost]]
+        hit = lost[target >= 0]
+        obs_pos[hit] = _first_positions(state_key, layout.size)[target[target >= 0]]
+        obs_bound[hit] = bound[state_key[obs_pos[hit]]]
+    # State entries no agent observes as they are: from an observed raw entry, clipped.
+    orphan = np.flatnonzero((state_src < 0) & (bound[state_key] < np.inf))
+    if len(orphan):
+        src = _first_positions(obs_key, layout.size)[raw_of[state_key[orphan]]]
+        hit = orphan[src >= 0]
+        state_src[hit] = src[src >= 0]
+        state_bound[hit] = bound[state_key[hit]]
+    return obs_pos, obs_bound, state_src, state_bound
+
+
+def _first_positions(index: np.ndarray, size: int) -> np.ndarray:
+    """``out[f]``: the first position of feature ``f`` in ``index``, or -1 where it is absent."""
+    out = np.full(size, -1, dtype=np.intp)
+    features, first = np.unique(index, return_index=True)
+    out[features] = first
+    return out
+
+
+def _check_cycles(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
 
 
 def _task_params(robot: Robot, kwargs: Mapping[str, Any]) -> dict[str, Any]:

@@ -52,9 +52,15 @@ class MaMuJoCoVectorEnv:
     finite) is truncated with ``infos["unstable"]`` True for it and auto-reset; the other copies
     are unaffected.
 
+    ## ``mamujoco_v1`` names
+    ``agent_action_partitions`` (each agent's joints, in action order) as on the ParallelEnv;
+    :meth:`map_global_state_to_local_observations` and
+    :meth:`map_local_observations_to_global_state` map batches (``[num_envs, ...]``).
+
     Args:
         scenario, agent_conf, agent_obsk, agent_factorization, local_categories,
-        global_categories, max_cycles, **kwargs: As :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv`.
+        global_categories, max_cycles, **kwargs: As :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv`
+            (``max_episode_steps`` included; rendering options are not accepted).
         num_envs: Number of copies (>= 1).
         num_threads: Threads stepping the physics (>= 1; the calling thread included).
     """
@@ -225,6 +231,18 @@ class MaMuJoCoVectorEnv:
     def state(self) -> np.ndarray:
         """``[num_envs, state_dim]``: the Gymnasium v5 observation of every copy."""
         return self._features[:, self.task.state_index]
+
+    def map_global_state_to_local_observations(self, state: Any) -> dict[str, np.ndarray]:
+        """``{agent: [num_envs, obs_dim]}`` gathered from states ``[num_envs, state_dim]`` (as
+        :meth:`MaMuJoCoEnv.map_global_state_to_local_observations
+        <mamujoco_pz.mamujoco.MaMuJoCoEnv.map_global_state_to_local_observations>`)."""
+        return self.task.local_observations_from_state(state)
+
+    def map_local_observations_to_global_state(self, observations: Mapping[str, Any]) -> np.ndarray:
+        """``[num_envs, state_dim]`` assembled from ``{agent: [num_envs, obs_dim]}`` (as
+        :meth:`MaMuJoCoEnv.map_local_observations_to_global_state
+        <mamujoco_pz.mamujoco.MaMuJoCoEnv.map_local_observations_to_global_state>`)."""
+        return self.task.state_from_local_observations(observations)
 
     def pad_observations(self, observations: Mapping[str, np.ndarray]) -> np.ndarray:
         """Stack observations as ``[num_envs, n_agents, max_obs_dim]``, zero past ``obs_mask``."""
