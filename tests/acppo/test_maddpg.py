@@ -245,8 +245,7 @@ def test_act_warmup_noise_bounds_padding_and_step_counter():
     assert in_box(a1) and in_box(a2) and torch.all(a1[:, ~mask] == 0)
     assert not torch.allclose(a1, greedy, atol=0.05)
     # After warm-up: the actor plus noise, clipped into the boxes, padding still 0.
-    model.env_steps.zero_()
-    model.env_steps += 10
+    model.env_steps.fill_(10)
     noisy = torch.cat([model.act(obs, None, g)[0] for _ in range(50)])
     assert int(model.env_steps) == 10 + 250
     assert in_box(noisy) and torch.all(noisy[:, ~mask] == 0)
@@ -277,6 +276,30 @@ def test_actor_loss_sees_own_action_and_the_others_from_the_buffer():
         for i in range(spec.n_agents)
     )
     torch.testing.assert_close(model.actor_loss(b), expected)
+
+
+def test_critic_target_bootstraps_unless_terminated():
+    # Q = 0 and Q' = 5 everywhere: the loss is mean((r + gamma * (1 - term) * 5)^2), so a
+    # truncated (not terminated) step bootstraps and a terminated one does not.
+    spec = make_spec()
+    model = MADDPG(MADDPGConfig(hidden_sizes=(8,), gamma=0.9), spec)
+
+    class ConstQ(torch.nn.Module):
+        def __init__(self, value):
+            super().__init__()
+            self.value = value
+
+        def forward(self, state, actions):
+            return torch.full(state.shape[:-1], self.value) + 0 * actions.sum((-2, -1))
+
+    model.critic, model.critic_target = ConstQ(0.0), ConstQ(5.0)
+    b = {k: v for k, v in dataclasses.asdict(fake_batch(spec, 4)).items() if v is not None}
+    b["rewards"] = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    b["terminated"] = torch.tensor([False, True, False, True])
+    loss, q = model.critic_loss(b)
+    target = torch.tensor([1.0 + 4.5, 2.0, 3.0 + 4.5, 4.0])
+    torch.testing.assert_close(loss, target.pow(2).mean())
+    assert torch.equal(q, torch.zeros(4))
 
 
 # --------------------------------------------------------------------------------------------
@@ -383,7 +406,8 @@ def test_smoke_outputs(tmp_path, task, shared):
             if key not in MAY_BE_NAN:
                 assert math.isfinite(float(value)), (key, value)
     assert [float(r["charts/buffer_size"]) for r in rows] == [40.0, 80.0]
-    assert math.isfinite(float(rows[-1]["charts/episodic_return"]))
+    # 80 steps per env, episodes of at most 30 steps: some episode has ended by iteration 2.
+    assert math.isfinite(float(rows[-1]["charts/recent_return"]))
 
 
 def test_no_update_during_warmup(tmp_path):
@@ -395,6 +419,9 @@ def test_no_update_during_warmup(tmp_path):
     assert int(trainer.model.env_steps) == 80
 
 
+@pytest.mark.filterwarnings(
+    "ignore:Converting a tensor with requires_grad=True to a scalar:UserWarning"
+)
 def test_nan_reward_stops_cleanly(tmp_path):
     trainer = Trainer(tiny(4), tmp_path)
     step = trainer.env.step
@@ -453,8 +480,9 @@ CHEETAH_SEED = 1
 CHEETAH_BUDGET = 100_000
 CHEETAH_EPISODES = 8
 CHEETAH_MARGIN = 300.0
-"""Required gain of the deterministic return over the initial policy's (see the measured
-figures in the test's docstring)."""
+"""Required gain of the deterministic return over the initial policy's. Measured with the tuned
+preset at 100k steps (2 shared cores, 2026-12-13): 2x3 seed 1 -0.2 -> 966 (230-340 s wall),
+2x3 seed 2 -0.2 -> 767, 6x1 seed 1 -0.2 -> 406; 300 is under half the smallest 2x3 gain."""
 
 
 @pytest.mark.slow
@@ -474,10 +502,11 @@ def test_halfcheetah_maddpg_improves(tmp_path) -> None:
     )
     trainer = Trainer(cfg, tmp_path)
     before = trainer.evaluate(CHEETAH_EPISODES)["mean_return"]
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     after = trainer.train()["mean_return"]
     print(
         f"HalfCheetah {CHEETAH_CONF} MADDPG deterministic return: initial {before:.1f}, "
-        f"final {after:.1f} after {CHEETAH_BUDGET} steps in {time.perf_counter() - start:.0f} s"
+        f"final {after:.1f} after {CHEETAH_BUDGET} steps; {time.perf_counter() - start:.0f} s "
+        f"wall, {time.process_time() - cpu:.0f} s CPU"
     )
     assert after > before + CHEETAH_MARGIN, (before, after)

@@ -29,9 +29,10 @@ Choices made (and why):
   ``i``-th with agent ``i``'s entry replaced by ``mu_i(o_i)`` and the rest from the buffer
   (``[B, n, n, act_dim]``), evaluate the critic on all of them in one pass, and minimise
   ``-sum_i mean_B Q(s, a^(i))``: one backward, one optimizer step for every actor (shared or
-  heterogeneous weights). Agent ``i``'s actor only gets gradient through its own term, so this is
-  exactly ``n`` separate MADDPG actor updates done simultaneously (HARL loops over agents; with
-  simultaneous updates the result is the same because the critic is not changed in between).
+  heterogeneous weights). Agent ``i``'s action enters only its own term, so with one actor per
+  agent this is exactly ``n`` MADDPG actor steps done at once (Adam is elementwise; only the
+  gradient-norm clip is joint), and with a shared actor it is the sum of the agents' policy
+  gradients. HARL loops over agents instead; the critic does not change in between either way.
 - **Bounded actions.** Actors end in ``tanh``, mapped affinely onto each agent's action box:
   ``a = mid + half * tanh(.)`` with ``mid = (high + low) / 2``, ``half = (high - low) / 2``.
   Padded action entries are 0 (``act_mask``).
@@ -132,10 +133,9 @@ class MADDPGConfig(TrainConfig):
         super().validate()
         check_positive_ints(self, ("buffer_size", "batch_size", "policy_delay"))
         check_positive_floats(self, ("actor_lr", "critic_lr"))
-        if not (isinstance(self.tau, (int, float)) and not isinstance(self.tau, bool)) or not (
-            0.0 < self.tau <= 1.0
-        ):
-            raise ValueError(f"tau must be in (0, 1], got {self.tau!r}")
+        tau = self.tau
+        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0.0 < tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {tau!r}")
         noise = self.exploration_noise
         if not (isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0):
             raise ValueError(f"exploration_noise must be a finite number >= 0, got {noise!r}")
@@ -168,17 +168,20 @@ PRESETS: dict[str, MADDPGConfig] = {
     # 5e-4, critic lr 1e-3, tau 0.005, noise 0.1, buffer 1e6, batch 1000, 10k warm-up steps,
     # one update per vector-env step every 50 steps, one actor per agent).
     "paper": MADDPGConfig(),
-    # Learns on HalfCheetah 2x3 / 6x1 within 100-200k env steps on 2 cores (see
-    # tests/acppo/test_maddpg.py): wider networks, faster actor, smaller batches (cheaper
-    # updates: the update, not the physics, is the bottleneck on CPU).
+    # Learns on HalfCheetah 2x3 within 100k env steps in ~4-5 minutes on 2 shared cores
+    # (tests/acppo/test_maddpg.py; deterministic return at 100k: seed 1 -0.2 -> 966, seed 2
+    # -0.2 -> 767; 6x1 seed 1 -0.2 -> 406, still climbing). On CPU
+    # the update, not the physics, is the bottleneck, so: HARL's MADDPG width (128 x 2; 256 x 2
+    # costs ~2x per update), 8 envs (one gradient step per 8 transitions), batches of 256, a
+    # shorter warm-up (5k steps), and a faster actor (1e-3).
     "tuned": MADDPGConfig(
-        hidden_sizes=(256, 256),
+        hidden_sizes=(128, 128),
         actor_lr=1e-3,
         critic_lr=1e-3,
         tau=0.005,
         batch_size=256,
-        warmup_steps=10_000,
-        num_envs=4,
+        warmup_steps=5_000,
+        num_envs=8,
         rollout_length=50,
     ),
 }
@@ -200,11 +203,11 @@ def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     s_tensors = [*source.parameters(), *(b for b in source.buffers() if b.is_floating_point())]
     if len(t_tensors) != len(s_tensors):
         raise ValueError("target and source have different parameters")
-    if tau == 1.0:
-        for t, s in zip(t_tensors, s_tensors):
+    for t, s in zip(t_tensors, s_tensors):
+        if tau == 1.0:
             t.copy_(s)
-    else:
-        torch._foreach_lerp_(t_tensors, s_tensors, float(tau))
+        else:
+            t.lerp_(s, float(tau))
 
 
 def replay_bytes_per_transition(spec: EnvSpec) -> int:
