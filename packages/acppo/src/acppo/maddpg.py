@@ -125,9 +125,6 @@ class MADDPGConfig(TrainConfig):
     shared_actor: bool = False
     """One actor for all agents with a one-hot agent id in its input (True), or one actor per
     agent (False: MADDPG's and HARL's default)."""
-    agent_order: Literal["random", "fixed"] = "fixed"
-    """Unused by MADDPG (all agents are updated at once); 'fixed' keeps the trainer from drawing
-    an order each iteration."""
 
     def validate(self) -> MADDPGConfig:
         super().validate()

@@ -256,7 +256,8 @@ class Trainer:
                 batch, finished = self.rollouts.collect(self.model)
             else:
                 batch, finished = self.collect()
-            if cfg.agent_order == "random":
+            # Algorithms without an agent order (MADDPG) get the fixed one.
+            if getattr(cfg, "agent_order", "fixed") == "random":
                 order = torch.as_tensor(self.order_rng.permutation(self.n_agents))
             else:
                 order = torch.arange(self.n_agents)
