@@ -213,10 +213,12 @@ class AgentMLP(nn.Module):
             # Same function as self.net(append_agent_id(x)): the one-hot columns of the first
             # layer's weight act as a per-agent bias, so the id costs nothing per sample (with
             # the concatenation, the first matmul widens with the number of agents).
-            first = self.net[0]
+            first, *rest = self.net  # (slicing a Sequential builds a new one on every call)
             w = first.weight
             h = nn.functional.linear(x, w[:, : self.in_dim], first.bias) + w[:, self.in_dim :].T
-            return self.net[1:](h)
+            for layer in rest:
+                h = layer(h)
+            return h
         return self.net(x)
 
 
