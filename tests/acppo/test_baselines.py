@@ -341,3 +341,26 @@ def test_resume_equals_uninterrupted_run(tmp_path, algo):
     assert type(resumed.model) is type(full.model)
     assert resumed.train() == full_eval
     assert reproducible(read_metrics(part)) == reproducible(read_metrics(tmp_path / "full"))
+
+
+@pytest.mark.parametrize("algo", ["acppo-ps", "acppo-ha", "mappo", "happo"])
+def test_act_log_prob_from_noise_equals_the_distributions(algo):
+    # act() computes log-probabilities from the sampled noise (one actor pass); they must be
+    # those of the distribution the update evaluates.
+    from acppo.registry import algorithm
+
+    torch.manual_seed(0)
+    model = algorithm(algo).model_class()(preset("tuned", algo=algo), spec())
+    obs, states = torch.randn((16, N_AGENTS, OBS)), torch.randn((16, STATE))
+    actions, log_prob = model.act(obs, states, torch.Generator().manual_seed(3))
+    assert (actions[:, -1, -1] == 0).all()  # the padded entry
+    torch.testing.assert_close(log_prob, model.log_prob_entropy(obs, actions)[0])
+    mean, _ = model.act(obs, states, deterministic=True)
+    torch.testing.assert_close(mean, model.actor.mean(obs) * model.act_mask)
+
+
+def test_every_ppo_baseline_takes_the_matrix_game_task_defaults():
+    for algo in BASELINES:
+        cfg = preset("tuned", algo=algo, env="matrix_game")
+        assert (cfg.num_envs, cfg.rollout_length, cfg.std_y_coef) == (50, 10, 0.04), algo
+        assert preset("tuned", algo=algo, env="matrix_game", num_envs=7).num_envs == 7
