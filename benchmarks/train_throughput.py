@@ -316,10 +316,10 @@ def main(argv: list[str] | None = None) -> None:
         )
         for algo in ("acppo-ps", "acppo-ha"):
             costs = [r.us_per_agent_sample for r in rows if r.algo == algo]
-            ratio = max(costs) / min(costs)
+            ratio = max(costs) / costs[0]  # the worst agent count against the smallest one
             met = "met" if ratio <= SCALING_TARGET else "NOT met"
             print(
-                f"{algo}: cost per agent-sample, max / min over {rows[0].n_agents}-"
+                f"{algo}: cost per agent-sample, worst / smallest-count over {rows[0].n_agents}-"
                 f"{rows[-1].n_agents} agents = {ratio:.2f} (target <= {SCALING_TARGET}): {met}"
             )
 

@@ -13,7 +13,9 @@ as in training). Each cell is the median of ``--repeats`` updates after a warm-u
     ... --plot docs/img/update_scaling.png --csv out.csv
 
 Prints the update seconds per algorithm and agent count, the cost per agent-sample and its ratio
-to the smallest agent count, and each algorithm's time relative to ACPPO-PS. Timings are printed,
+to the smallest agent count ("worst / smallest": the largest of those ratios, the issue's
+"stays within 1.5x" figure; a fixed per-update overhead makes the cost per agent-sample fall as
+agents are added, so it can be below 1), and each algorithm's time relative to ACPPO-PS. Timings are printed,
 never asserted; the 1-minute load average is printed at the start and the end.
 """
 
@@ -148,7 +150,7 @@ def report(cells: list[Cell]) -> None:
     )
     print("\n## cost per agent-sample, us (x the smallest agent count)")
     print_table(
-        ["algo", *[f"{by[(algos[0], k)].n_agents} agents" for k in confs], "max / min"],
+        ["algo", *[f"{by[(algos[0], k)].n_agents} agents" for k in confs], "worst / smallest"],
         [
             [
                 a,
@@ -157,7 +159,7 @@ def report(cells: list[Cell]) -> None:
                     f"({by[(a, k)].us_per_agent_sample / by[(a, confs[0])].us_per_agent_sample:.2f}x)"
                     for k in confs
                 ],
-                f"{max(by[(a, k)].us_per_agent_sample for k in confs) / min(by[(a, k)].us_per_agent_sample for k in confs):.2f}",
+                f"{max(by[(a, k)].us_per_agent_sample for k in confs) / by[(a, confs[0])].us_per_agent_sample:.2f}",
             ]
             for a in algos
         ],

@@ -27,6 +27,7 @@ import torch
 from acppo.algorithm import EnvSpec
 from acppo.config import TrainConfig
 from acppo.gae import compute_gae
+from acppo.memory import keep_freed_memory
 from acppo.registry import algorithm
 from acppo.storage import Batch, RolloutBuffer
 
@@ -75,6 +76,7 @@ class Trainer:
         self.n_agents = self.spec.n_agents
         self.obs_dim, self.act_dim = self.spec.obs_dim, self.spec.act_dim
         torch.set_num_threads(cfg.torch_threads)
+        keep_freed_memory()  # large update tensors otherwise page-fault on every epoch
         torch.manual_seed(cfg.seed)
         self.model = spec_entry.model_class()(cfg, self.spec)
         self.generator = torch.Generator().manual_seed(cfg.seed)
