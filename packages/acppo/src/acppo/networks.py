@@ -215,7 +215,8 @@ class AgentMLP(nn.Module):
             # the concatenation, the first matmul widens with the number of agents).
             first, *rest = self.net  # (slicing a Sequential builds a new one on every call)
             w = first.weight
-            h = nn.functional.linear(x, w[:, : self.in_dim], first.bias) + w[:, self.in_dim :].T
+            bias = first.bias + w[:, self.in_dim :].T  # [n_agents, hidden]
+            h = nn.functional.linear(x, w[:, : self.in_dim]).add_(bias)
             for layer in rest:
                 h = layer(h)
             return h
@@ -290,7 +291,9 @@ class GaussianActor(nn.Module):
         """``Normal(mean, std)`` with independent action dims (batch shape includes act_dim;
         use :meth:`log_prob` / :meth:`entropy` for the sums over it)."""
         mean = self.body(obs)
-        return Normal(mean, self.std().expand_as(mean))
+        # validate_args=False: the std is positive by construction; the checks cost ~10% of an
+        # update of small networks.
+        return Normal(mean, self.std().expand_as(mean), validate_args=False)
 
     def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """``log pi(a | o)`` summed over action dims: ``[..., (n_agents)]``."""
