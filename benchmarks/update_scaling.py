@@ -171,6 +171,7 @@ def plot(cells: list[Cell], path: Path, title: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for algo in dict.fromkeys(c.algo for c in cells):
@@ -180,6 +181,7 @@ def plot(cells: list[Cell], path: Path, title: str) -> None:
     ax.set_yscale("log")
     ticks = sorted({c.n_agents for c in cells})
     ax.set_xticks(ticks, [str(t) for t in ticks])
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("agents (ManyAgentSwimmer Nx2)")
     ax.set_ylabel("seconds per policy update")
     ax.set_title(title, fontsize=9)

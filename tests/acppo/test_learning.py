@@ -34,12 +34,12 @@ CHEETAH_MARGIN = 300.0
 preset at 100k steps: initial -0.19 / -0.24 / -0.34, after training 1296 / 1168 / 637 (seeds
 1 / 2 / 3); 300 is under half the worst of those gains."""
 
-MATRIX_XFAIL = (
-    "target not reached: tuned preset + TASK_DEFAULTS['matrix_game'], 200k steps, greedy return "
-    "of seeds 1-5: ACPPO-PS 1.25 / 2.80 / 1.55 / 2.80 / 1.44 (2 of 5), ACPPO-D 1.33 / 2.80 / "
-    "1.40 / 1.70 / 1.36 (1 of 5). No run fell to the decoy: both means climb the diagonal "
-    "together (~0.6-0.9 at 200k) but too slowly; the plain tuned values (lr 5e-4, batch 2000) "
-    "gave -0.01 to 0.50 for every seed of PS and D"
+MATRIX_D_XFAIL = (
+    "target not reached by ACPPO-D: tuned preset + TASK_DEFAULTS['matrix_game'] (clip_eps 0.5), "
+    "200k steps, greedy return of seeds 1-5: 1.72 / 2.80 / 1.42 / 2.80 / 1.76 (2 of 5). Its hard "
+    "threshold zeroes alpha on the samples where the agents disagree, which slows the common "
+    "climb; clip_eps 0.8 did not help (seeds 1, 3: 1.36, 1.56). ACPPO-PS with the same values: "
+    "2.80 / 2.80 / 1.61 / 2.80 / 2.80 (4 of 5)"
 )
 """Measured on 2 shared cores on 2026-12-13; remove the xfail once the target is met."""
 
@@ -75,13 +75,12 @@ def _matrix_game(algo: str, tmp_path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=MATRIX_XFAIL)
 def test_matrix_game_acppo_ps(tmp_path) -> None:
     _matrix_game("acppo-ps", tmp_path)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=MATRIX_XFAIL)
+@pytest.mark.xfail(strict=False, reason=MATRIX_D_XFAIL)
 def test_matrix_game_acppo_d(tmp_path) -> None:
     _matrix_game("acppo-d", tmp_path)
 
@@ -131,11 +130,12 @@ MATRIX_BASELINE_SIGNAL = 0.2
 the seeds rises by this much over the initial policies' (the paper reports MAPPO failing to reach
 the optimum; the figures below go to docs/results.md)."""
 MATRIX_BASELINE_MEASURED = {
-    "mappo": "0.52 / 0.41 / 0.49 / 0.46 / 0.42",
-    "happo": "0.60 / 0.63 / 0.54 / 0.61 / 0.61",
+    "mappo": "0.73 / 0.71 / 0.76 / 0.74 / 0.72",
+    "happo": "0.98 / 1.04 / 0.98 / 1.09 / 1.02",
 }
 """Greedy returns after 200k steps, seeds 1-5, tuned preset + the matrix game task defaults
-(initial policies 0.0, HAPPO seed 1 0.11). ACPPO-PS reaches 1.25 - 2.80 on the same seeds."""
+(initial policies about 0.0; docs/results.md, experiment 1). ACPPO-PS: 2.80 / 2.80 / 1.61 /
+2.80 / 2.80 with the same values."""
 
 
 @pytest.mark.slow

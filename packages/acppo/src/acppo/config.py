@@ -257,8 +257,13 @@ TASK_DEFAULTS: dict[str, dict[str, object]] = {
     # 0.03, at most 0.04; hits are then ~20% of samples) and no entropy bonus (it only holds
     # std up), actor lr 1e-3 (measured on seed 4: 5e-4 climbs too slowly, greedy 1.59 at 200k;
     # 3e-3 with std_y_coef 0.05 collapsed std to 0.002 and stalled at 0.26; 1e-2 is erratic).
-    # Even so the climb is marginal at 200k: see tests/acppo/test_learning.py.
+    # The climb along the diagonal is then the bottleneck: the PPO clip bounds each iteration's
+    # move of the mean to about clip_eps * std, and std must stay small for the strip to pay. A
+    # wider clip range (0.5) lets the means reach the corner: measured greedy returns at 200k,
+    # seeds 1-5, ACPPO-PS 2.80 / 2.80 / 1.61 / 2.80 / 2.80, ACPPO-D 1.72 / 2.80 / 1.42 / 2.80 /
+    # 1.76 (clip 0.2: PS 1.45-1.76, D 1.25-1.81; clip 0.8 did not help ACPPO-D on seeds 1, 3).
     "matrix_game": {
+        "clip_eps": 0.5,
         "num_envs": 50,
         "rollout_length": 10,
         "ppo_epochs": 5,
