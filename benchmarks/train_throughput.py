@@ -34,15 +34,14 @@ import argparse
 import csv
 import os
 import platform
-import statistics
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
-from acppo.config import ACPPOConfig, preset
-from acppo.trainer import Trainer
+import update_scaling  # benchmarks/update_scaling.py, beside this script
+from acppo.config import preset
 
 SPS_TARGET = 3000.0
 SCALING_TARGET = 1.5
@@ -74,16 +73,8 @@ def _load() -> str:
         return "n/a"
 
 
-def _trainer(cfg: ACPPOConfig) -> Trainer:
-    """A Trainer whose env is reset and ready to ``collect`` (no run directory is written)."""
-    trainer = Trainer(cfg, run_dir=os.devnull)  # never written: we do not call train()
-    obs, _ = trainer.env.reset(seed=cfg.seed)
-    trainer._obs, trainer._state = trainer._padded(obs), trainer._env_state()
-    return trainer
-
-
-def _order(trainer: Trainer) -> torch.Tensor:
-    return torch.as_tensor(trainer.order_rng.permutation(trainer.n_agents))
+_trainer = update_scaling.ready_trainer
+_order = update_scaling.order
 
 
 def bench_train(
@@ -153,57 +144,32 @@ def bench_scaling(
     critic_epochs: int,
     repeats: int,
 ) -> list[Row]:
-    """Section 2: the time of ``ACPPO.update`` on ManyAgentSwimmer Nx2, PS and HA."""
-    batch = num_envs * rollout_length
-    rows: list[Row] = []
-    for conf in confs:
-        base = dict(
-            env="ManyAgentSwimmer",
-            agent_conf=conf,
-            num_envs=num_envs,
-            rollout_length=rollout_length,
-            ppo_epochs=ppo_epochs,
-            critic_epochs=critic_epochs,
-            total_steps=batch,
-            progress=False,
+    """Section 2: the time of ``ACPPO.update`` on ManyAgentSwimmer Nx2, PS and HA (the paper
+    preset's batch), measured by :func:`update_scaling.measure`."""
+    cells = update_scaling.measure(
+        confs,
+        ("acppo-ps", "acppo-ha"),
+        num_envs,
+        rollout_length,
+        ppo_epochs,
+        repeats,
+        preset_name="paper",
+        critic_epochs=critic_epochs,
+    )
+    return [
+        Row(
+            "scaling",
+            f"ManyAgentSwimmer {c.conf}",
+            c.algo,
+            c.n_agents,
+            c.samples,
+            ppo_epochs,
+            critic_epochs,
+            update_s=c.update_s,
+            us_per_agent_sample=c.us_per_agent_sample,
         )
-        collector = _trainer(preset("paper", algo="acppo-ps", **base))
-        data, _ = collector.collect()
-        collector.env.close()
-        for algo in ("acppo-ps", "acppo-ha"):
-            trainer = (
-                collector
-                if algo == "acppo-ps"
-                else Trainer(preset("paper", algo=algo, **base), run_dir=os.devnull)
-            )
-            model = trainer.model
-            if algo != "acppo-ps":
-                trainer.env.close()
-                with torch.no_grad():
-                    data.log_probs = model.log_prob_entropy(data.obs, data.actions)[0]
-            # Warm-up update (allocator, first-call overheads), then the timed ones.
-            model.update(data, _order(trainer), trainer.generator)
-            times = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                model.update(data, _order(trainer), trainer.generator)
-                times.append(time.perf_counter() - t0)
-            update = statistics.median(times)
-            n = trainer.n_agents
-            rows.append(
-                Row(
-                    "scaling",
-                    f"ManyAgentSwimmer {conf}",
-                    algo,
-                    n,
-                    batch,
-                    ppo_epochs,
-                    critic_epochs,
-                    update_s=update,
-                    us_per_agent_sample=1e6 * update / (batch * n),
-                )
-            )
-    return rows
+        for c in sorted(cells, key=lambda c: (c.algo != "acppo-ps", c.n_agents))
+    ]
 
 
 def _print_table(headers: list[str], rows: list[list[str]]) -> None:

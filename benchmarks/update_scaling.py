@@ -91,7 +91,10 @@ def measure(
     rollout_length: int,
     ppo_epochs: int,
     repeats: int,
+    preset_name: str = "tuned",
+    critic_epochs: int | None = None,
 ) -> list[Cell]:
+    """Time ``algos``' updates on one shared batch per conf (see the module docstring)."""
     cells: list[Cell] = []
     samples = num_envs * rollout_length
     for conf in confs:
@@ -105,11 +108,13 @@ def measure(
             progress=False,
             torch_threads=torch.get_num_threads(),
         )
-        collector = ready_trainer(preset("tuned", algo="acppo-ps", **base))
+        if critic_epochs is not None:
+            base["critic_epochs"] = critic_epochs
+        collector = ready_trainer(preset(preset_name, algo="acppo-ps", **base))
         data, _ = collector.collect()
         collector.env.close()
         for algo in algos:
-            trainer = Trainer(preset("tuned", algo=algo, **base), run_dir=os.devnull)
+            trainer = Trainer(preset(preset_name, algo=algo, **base), run_dir=os.devnull)
             trainer.env.close()
             seconds = time_updates(trainer, data, repeats)
             n = trainer.n_agents

@@ -12,7 +12,7 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("mujoco")
 
-from test_trainer import TASKS, read_metrics, reproducible  # noqa: E402
+from test_trainer import TASKS, read_metrics, reproducible, tiny_fields  # noqa: E402
 
 from acppo.algorithm import EnvSpec  # noqa: E402
 from acppo.config import preset  # noqa: E402
@@ -61,25 +61,7 @@ def random_batch(model, seed: int = 0) -> Batch:
 
 
 def tiny_baseline(algo: str, iterations: int, **overrides):
-    fields = dict(
-        algo=algo,
-        env="HalfCheetah",
-        agent_conf="6x1",
-        total_steps=iterations * 40,
-        num_envs=2,
-        num_threads=1,
-        rollout_length=20,
-        ppo_epochs=2,
-        critic_epochs=1,
-        num_minibatches=2,
-        hidden_sizes=(16,),
-        max_cycles=30,
-        eval_episodes=2,
-        checkpoint_every=1,
-        progress=False,
-    )
-    fields.update(overrides)
-    return preset("tuned", **fields)
+    return preset("tuned", **tiny_fields(iterations, algo=algo, **overrides))
 
 
 # --------------------------------------------------------------------------------------------

@@ -56,6 +56,11 @@ BATCH = 2 * 20
 
 def tiny(iterations: int, **overrides) -> ACPPOConfig:
     """A config whose run is ``iterations`` iterations of 2 envs x 20 steps (episodes of 30)."""
+    return ACPPOConfig(**tiny_fields(iterations, **overrides))
+
+
+def tiny_fields(iterations: int, **overrides) -> dict:
+    """The fields of :func:`tiny` (for the other on-policy algorithms' configs too)."""
     fields = dict(
         env="HalfCheetah",
         agent_conf="6x1",
@@ -73,7 +78,7 @@ def tiny(iterations: int, **overrides) -> ACPPOConfig:
         progress=False,
     )
     fields.update(overrides)
-    return ACPPOConfig(**fields)
+    return fields
 
 
 def read_metrics(run_dir: Path) -> list[dict[str, str]]:
