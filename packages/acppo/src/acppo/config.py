@@ -260,8 +260,9 @@ TASK_DEFAULTS: dict[str, dict[str, object]] = {
     # The climb along the diagonal is then the bottleneck: the PPO clip bounds each iteration's
     # move of the mean to about clip_eps * std, and std must stay small for the strip to pay. A
     # wider clip range (0.5) lets the means reach the corner: measured greedy returns at 200k,
-    # seeds 1-5, ACPPO-PS 2.80 / 2.80 / 1.61 / 2.80 / 2.80, ACPPO-D 1.72 / 2.80 / 1.42 / 2.80 /
-    # 1.76 (clip 0.2: PS 1.45-1.76, D 1.25-1.81; clip 0.8 did not help ACPPO-D on seeds 1, 3).
+    # seeds 1-5, ACPPO-PS 2.80 / 2.80 / 1.64 / 2.80 / 1.67, ACPPO-D 1.52 / 1.66 / 1.75 / 2.80 /
+    # 1.81 (clip 0.2: PS 1.45-1.76, D 1.25-1.81; clip 0.8 did not help ACPPO-D on seeds 1, 3;
+    # actor lr 2e-3 collapsed PS seed 5). Which seeds get there changes with float rounding.
     "matrix_game": {
         "clip_eps": 0.5,
         "num_envs": 50,
