@@ -107,6 +107,13 @@ class MaMuJoCoVectorEnv:
         self.act_mask = padding_mask(self.act_dims)
         """``[n_agents, max_act_dim]``: which entries of a padded action are used."""
         self._padded_obs_index = np.flatnonzero(self.obs_mask.reshape(-1))
+        # Padded actions [num_envs, n_agents * max_act_dim] -> ctrl: one gather (the real
+        # entries in agent order, then the task's actuator order).
+        ctrl_index = np.flatnonzero(self.act_mask.reshape(-1))
+        if self.task.ctrl_from_flat is not None:
+            ctrl_index = ctrl_index[self.task.ctrl_from_flat]
+        self._ctrl_index = ctrl_index
+        self._padded_act_shape = (self.num_envs, n, max(self.act_dims))
         self._obs_shape = (n, d_obs)
 
         self._sim = ThreadedSimulator(
@@ -280,6 +287,17 @@ class MaMuJoCoVectorEnv:
 
     def _ctrl(self, actions: Mapping[str, Any] | np.ndarray) -> np.ndarray:
         """Validate a batch of actions and assemble ``ctrl[num_envs, nu]``."""
+        if (
+            isinstance(actions, np.ndarray)
+            and actions.shape == self._padded_act_shape
+            and actions.dtype.kind == "f"
+        ):
+            # The trainers' form: one gather, no per-agent arrays. Invalid input takes the
+            # general path below for its error message.
+            flat = actions.reshape(self.num_envs, -1)[:, self._ctrl_index]
+            if np.isfinite(flat).all():
+                # C order (the gather may return F order): see the comment at the end.
+                return np.ascontiguousarray(flat, dtype=np.float64)
         per_agent = split_actions(actions, self.possible_agents, self.act_dims, self.num_envs)
         flat = np.concatenate([per_agent[a] for a in self.possible_agents], axis=1)
         flat = flat.astype(np.float64, copy=False)
