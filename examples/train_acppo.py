@@ -25,7 +25,7 @@ from acppo.registry import ALGORITHMS
 from acppo.trainer import Trainer
 
 # A budget that finishes in minutes on 2 cores (override with --total-steps).
-DEFAULT_TOTAL_STEPS = 1_000_000
+DEFAULT_TOTAL_STEPS = 3_000_000
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -31,8 +31,9 @@ CHEETAH_BUDGET = 100_000
 CHEETAH_EPISODES = 8
 CHEETAH_MARGIN = 300.0
 """Required gain of the deterministic return over the initial policy's. Measured with the tuned
-preset at 100k steps: initial -0.19 / -0.24 / -0.34, after training 1296 / 1168 / 637 (seeds
-1 / 2 / 3); 300 is under half the worst of those gains."""
+preset at 100k steps, seed 1: 416 at the final code (earlier builds of the same network, which
+differed in float rounding, gave 1296 / 1168 / 637 for seeds 1 / 2 / 3); the initial policy
+scores about -0.2."""
 
 MATRIX_XFAIL = (
     "target not reached: tuned preset + TASK_DEFAULTS['matrix_game'] (clip_eps 0.5), 200k steps, "
@@ -105,7 +106,7 @@ def test_halfcheetah_acppo_ps_improves(tmp_path) -> None:
 # The baselines (the baselines issue): each improves clearly on HalfCheetah 2x3 within 100k env
 # steps; on the matrix game MAPPO and HAPPO show a learning signal (their figures go to the docs).
 
-BASELINE_GAINS = {"ippo": 1114.0, "mappo": 2022.0, "happo": 1009.0, "hatrpo": 1355.0}
+BASELINE_GAINS = {"ippo": 1241.0, "mappo": 1868.0, "happo": 1009.0, "hatrpo": 1355.0}
 """Measured deterministic returns after 100k steps on HalfCheetah 2x3, seed 1, tuned presets
 (initial policy -0.2 for all); the test requires CHEETAH_MARGIN, under a third of the smallest."""
 
