@@ -8,7 +8,6 @@ steps, episodes of 30), as in test_trainer.py. Needs Ray: ``nox -s ray``.
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import json
 import math
@@ -27,25 +26,28 @@ ray = pytest.importorskip("ray")
 torch = pytest.importorskip("torch")
 pytest.importorskip("mujoco")
 
+from test_trainer import (  # noqa: E402
+    MAY_BE_NAN,
+    PYTHONPATH,
+    ROOT,
+    SCRIPT,
+    read_metrics,
+    reproducible,
+)
+
 from acppo import distributed  # noqa: E402
 from acppo.config import ACPPOConfig, preset  # noqa: E402
 from acppo.distributed import RayRollouts, RolloutWorker, merge_batches  # noqa: E402
 from acppo.storage import Batch  # noqa: E402
-from acppo.trainer import TIMING_KEYS, Trainer  # noqa: E402
+from acppo.trainer import Trainer  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings(
     "ignore:Converting a tensor with requires_grad=True to a scalar:UserWarning"
 )
 
-ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "examples" / "train_acppo.py"
-PYTHONPATH = os.pathsep.join(
-    [str(ROOT / "packages" / "mamujoco_pz" / "src"), str(ROOT / "packages" / "acppo" / "src")]
-)
 WORKERS, NUM_ENVS, T = 2, 2, 20
 BATCH = WORKERS * NUM_ENVS * T
 ITERATIONS = 12
-MAY_BE_NAN = ("charts/episodic_return", "charts/recent_return")
 
 
 def tiny(iterations: int, **overrides) -> ACPPOConfig:
@@ -69,15 +71,6 @@ def tiny(iterations: int, **overrides) -> ACPPOConfig:
     )
     fields.update(overrides)
     return ACPPOConfig(**fields)
-
-
-def read_metrics(run_dir: Path) -> list[dict[str, str]]:
-    with (run_dir / "metrics.csv").open() as f:
-        return list(csv.DictReader(f))
-
-
-def reproducible(rows):
-    return [{k: v for k, v in row.items() if k not in TIMING_KEYS} for row in rows]
 
 
 def assert_same_batch(a: Batch, b: Batch) -> None:

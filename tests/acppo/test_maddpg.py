@@ -7,18 +7,24 @@ steps per iteration); ``pytest -m slow tests/acppo/test_maddpg.py`` runs the lea
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("mujoco")
+
+from test_trainer import (  # noqa: E402
+    MAY_BE_NAN,
+    TASKS,
+    assert_same_state,
+    read_metrics,
+    reproducible,
+)
 
 from acppo import maddpg  # noqa: E402
 from acppo.algorithm import EnvSpec  # noqa: E402
@@ -31,18 +37,10 @@ from acppo.maddpg import (  # noqa: E402
     replay_bytes_per_transition,
 )
 from acppo.storage import Batch  # noqa: E402
-from acppo.trainer import TIMING_KEYS, Trainer  # noqa: E402
+from acppo.trainer import Trainer  # noqa: E402
 
-TASKS = {
-    "matrix_game": ("matrix_game", None),
-    "HalfCheetah-6x1": ("HalfCheetah", "6x1"),
-    "Humanoid-17x1": ("Humanoid", "17x1"),
-    "ManyAgentSwimmer-10x2": ("ManyAgentSwimmer", "10x2"),
-}
 BATCH = 2 * 20
 METRICS = ("losses/qf_loss", "losses/actor_loss", "charts/q_mean", "charts/buffer_size")
-# Episode statistics are NaN in an iteration in which no episode ended; everything else is finite.
-MAY_BE_NAN = ("charts/episodic_return", "charts/recent_return")
 
 
 def tiny(iterations: int, **overrides) -> MADDPGConfig:
@@ -68,32 +66,6 @@ def tiny(iterations: int, **overrides) -> MADDPGConfig:
     )
     fields.update(overrides)
     return preset("tuned", **fields)
-
-
-def read_metrics(run_dir: Path) -> list[dict[str, str]]:
-    with (run_dir / "metrics.csv").open() as f:
-        return list(csv.DictReader(f))
-
-
-def reproducible(rows: list[dict[str, str]]) -> list[dict[str, str]]:
-    return [{k: v for k, v in row.items() if k not in TIMING_KEYS} for row in rows]
-
-
-def assert_same_state(a, b, what: str) -> None:
-    """Nested state with bit-identical tensors and equal everything else."""
-    assert type(a) is type(b), what
-    if isinstance(a, dict):
-        assert a.keys() == b.keys(), what
-        for key in a:
-            assert_same_state(a[key], b[key], f"{what}.{key}")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), what
-        for i, (x, y) in enumerate(zip(a, b)):
-            assert_same_state(x, y, f"{what}[{i}]")
-    elif isinstance(a, torch.Tensor):
-        assert torch.equal(a, b), what
-    else:
-        assert a == b, what
 
 
 def make_spec(n_agents=3, obs_dim=4, act_dim=2, state_dim=5, padded=True) -> EnvSpec:
