@@ -16,12 +16,15 @@ between the largest and the smallest agent count. Target: the ratio is within 1.
     PYTHONPATH=packages/mamujoco_pz/src:packages/acppo/src python benchmarks/train_throughput.py
     ... --quick              # smoke run: small batches, few epochs (figures not comparable)
     ... --csv out.csv        # also write every row as CSV
-    ... --torch-threads 1    # torch on one thread (the physics still uses num_threads = 2)
+    ... --update-threads 1   # section 1's updates on one torch thread (default: one per core)
 
-With the default torch thread count (one per core), every network op of the update is split
-over both cores; while other processes use the cores, this can make the update about 10x slower
-than ``--torch-threads 1`` (the physics threads are not affected). Compare the two when reading
-the figures.
+Threads. Section 1 runs the trainer's own code path (``Trainer.collect`` and ``Trainer.update``)
+with the trainer's thread settings: the rollout networks on ``--torch-threads`` (default 1, the
+trainer's default: per-step calls on a few rows are slower on more threads) and the update on
+``--update-threads`` (the config field ``update_threads``; default here: one per core, since
+the physics is idle during the update). Section 2 runs every update on ``--torch-threads``.
+With more threads than free cores (other processes using them), an update can be several
+times slower; compare ``--update-threads 1`` when the machine is shared.
 
 Timings are printed, never asserted: a busy machine changes the numbers, not the exit code. The
 1-minute load average is printed at the start and the end; a load well above the benchmark's own
@@ -66,6 +69,13 @@ class Row:
     us_per_agent_sample: float | str = ""
 
 
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not available on every platform
+        return os.cpu_count() or 1
+
+
 def _load() -> str:
     try:
         return f"{os.getloadavg()[0]:.2f}"
@@ -74,11 +84,15 @@ def _load() -> str:
 
 
 _trainer = update_scaling.ready_trainer
-_order = update_scaling.order
 
 
 def bench_train(
-    num_envs: int, rollout_length: int, ppo_epochs: int, iterations: int
+    num_envs: int,
+    rollout_length: int,
+    ppo_epochs: int,
+    iterations: int,
+    torch_threads: int = 1,
+    update_threads: int | None = None,
 ) -> tuple[list[Row], dict]:
     """Section 1: collect + update iterations of ACPPO-PS on HalfCheetah 6x1."""
     batch = num_envs * rollout_length
@@ -91,6 +105,8 @@ def bench_train(
         rollout_length=rollout_length,
         ppo_epochs=ppo_epochs,
         total_steps=batch * iterations,
+        torch_threads=torch_threads,
+        update_threads=update_threads,
         progress=False,
     )
     trainer = _trainer(cfg)
@@ -99,7 +115,7 @@ def bench_train(
         t0 = time.perf_counter()
         data, _ = trainer.collect()
         t1 = time.perf_counter()
-        trainer.model.update(data, _order(trainer), trainer.generator)
+        trainer.update(data)
         t2 = time.perf_counter()
         rows.append(
             Row(
@@ -199,12 +215,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--torch-threads",
         type=int,
-        default=0,
-        help="torch.set_num_threads for the networks (default 0: torch's default, one per core)",
+        default=1,
+        help="torch threads of the rollout networks and of section 2 (default 1, the trainer's)",
+    )
+    parser.add_argument(
+        "--update-threads",
+        type=int,
+        default=_cores(),
+        help=f"torch threads of section 1's updates (default {_cores()}: one per core)",
     )
     args = parser.parse_args(argv)
-    if args.torch_threads > 0:
-        torch.set_num_threads(args.torch_threads)
+    torch.set_num_threads(args.torch_threads)
 
     if args.quick:
         train_kw = dict(num_envs=2, rollout_length=200, ppo_epochs=5, iterations=2)
@@ -221,13 +242,16 @@ def main(argv: list[str] | None = None) -> None:
 
     print(
         f"python {platform.python_version()}, torch {torch.__version__}, "
-        f"torch threads {torch.get_num_threads()}, cpus {os.cpu_count()}, "
+        f"torch threads {args.torch_threads} (section 1 updates: {args.update_threads}), "
+        f"cpus {os.cpu_count()}, "
         f"load average at start {_load()}"
     )
     all_rows: list[Row] = []
 
     if not args.no_train:
-        rows, summary = bench_train(**train_kw)
+        rows, summary = bench_train(
+            **train_kw, torch_threads=args.torch_threads, update_threads=args.update_threads
+        )
         all_rows += rows
         k = train_kw
         print(

@@ -432,6 +432,44 @@ def test_shared_network_with_agent_id_is_the_mlp_on_the_concatenated_one_hot():
         torch.testing.assert_close(net(x), net.net(append_agent_id(x, 5)))
 
 
+def test_no_grad_caches_follow_every_weight_change():
+    """The rollout caches (first layer with the agent id, std, value-norm stats) are reused
+    only while the weights are unchanged: after an optimiser step, a load_state_dict and a
+    ValueNorm update the no-grad outputs equal fresh ones, and grad-enabled calls still carry
+    gradients to every parameter."""
+    torch.manual_seed(0)
+    actor = GaussianActor(4, 2, n_agents=3, sharing="shared")
+    norm = ValueNorm((3,))
+    obs, v = torch.randn(5, 3, 4), torch.randn(5, 3)
+
+    def fresh_mean():
+        return actor.body.net(append_agent_id(obs, 3))
+
+    def fresh_std():
+        return torch.sigmoid(actor.log_std / actor.std_x_coef) * actor.std_y_coef
+
+    def check():
+        with torch.no_grad():
+            mean, std, denorm = actor.mean(obs), actor.std(), norm.denormalize(v)
+        torch.testing.assert_close(mean, fresh_mean())
+        torch.testing.assert_close(std, fresh_std())
+        torch.testing.assert_close(denorm, v * norm.std.float() + norm.mean.float())
+
+    check()  # fills the caches
+    opt = torch.optim.SGD(actor.parameters(), lr=0.5)
+    loss = actor.mean(obs).square().sum() + actor.std().sum()
+    loss.backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in actor.parameters())
+    opt.step()
+    check()
+    other = GaussianActor(4, 2, n_agents=3, sharing="shared")
+    actor.load_state_dict(other.state_dict())
+    check()
+    torch.testing.assert_close(actor.mean(obs), other.mean(obs))
+    norm.update(torch.randn(50, 3) * 4 + 2)
+    check()
+
+
 def test_advantage_net_is_mlp_on_concat():
     torch.manual_seed(0)
     a = AdvantageNet(3, 2)

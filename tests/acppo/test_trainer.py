@@ -389,6 +389,7 @@ def test_script_rejects_bad_values(tmp_path, args, field):
         ({"num_minibatches": 4 * 1000 + 1, "total_steps": 10**6}, "num_minibatches"),
         ({"num_envs": 0}, "num_envs"),
         ({"rollout_length": 0}, "rollout_length"),
+        ({"update_threads": 0}, "update_threads"),
     ],
 )
 def test_invalid_config_raises_naming_the_field(overrides, field):
@@ -397,6 +398,21 @@ def test_invalid_config_raises_naming_the_field(overrides, field):
         cfg.validate()
     with pytest.raises(ValueError, match=field):
         Trainer(cfg)
+
+
+def test_update_runs_on_update_threads_and_restores_torch_threads(tmp_path, monkeypatch):
+    trainer = Trainer(tiny(2, update_threads=2), run_dir=tmp_path / "run")
+    seen = []
+    update = trainer.model.update
+
+    def recording(*args):
+        seen.append(torch.get_num_threads())
+        return update(*args)
+
+    monkeypatch.setattr(trainer.model, "update", recording)
+    trainer.train()
+    assert seen == [2, 2]
+    assert torch.get_num_threads() == 1  # torch_threads, for the rollouts and the evaluation
 
 
 def test_valid_configs_pass():

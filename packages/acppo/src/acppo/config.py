@@ -74,6 +74,12 @@ class TrainConfig:
     torch_threads: int = 1
     """PyTorch intra-op threads. The networks are tiny: one thread is an order of magnitude
     faster than two on a 2-core machine that also steps the physics."""
+    update_threads: int | None = None
+    """PyTorch intra-op threads during the update (None: ``torch_threads``). The physics is
+    idle then, so on an otherwise idle machine one thread per core speeds up large updates
+    (measured 1.4x with the paper's batch of 4 x 1000 on 2 cores). Where other runs share the
+    cores keep 1: contended threads can make an update several times slower. The thread count
+    can change float rounding, so runs with different values differ slightly."""
     rollout_length: int = 1000
     """Steps per env per iteration (paper: episode length 1000; batch = num_envs x this)."""
     gamma: float = 0.99
@@ -129,6 +135,8 @@ class TrainConfig:
                 "workers",
             ),
         )
+        if self.update_threads is not None:
+            check_positive_ints(self, ("update_threads",))
         if self.eval_episodes < 0:
             raise ValueError(f"eval_episodes must be >= 0, got {self.eval_episodes!r}")
         check_positive_floats(self, ("max_grad_norm",))

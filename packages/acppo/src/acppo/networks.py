@@ -20,7 +20,7 @@ Initialisation follows MAPPO/HARL: orthogonal weights, zero biases, hidden gain
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Literal
 
 import torch
@@ -42,6 +42,31 @@ __all__ = [
 ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
 Sharing = Literal["shared", "heterogeneous"]
 SHARING_MODES: tuple[str, ...] = ("shared", "heterogeneous")
+
+
+def derived_tensors(
+    owner: object, key: str, sources: Sequence[torch.Tensor], compute: Callable[[], object]
+) -> object:
+    """``compute()``, reused by no-grad calls while none of ``sources`` has changed.
+
+    Rollouts call the networks once per env step with a handful of rows, where a few tensor ops
+    that depend only on the weights (slices, transposes, the std's sigmoid, dtype casts) cost as
+    much as the forward pass. Under ``torch.no_grad`` their result is kept on ``owner`` and
+    recomputed when a source's storage or version counter changes (every in-place update does
+    that: optimiser steps, ``load_state_dict``, ``copy_``). With gradients enabled ``compute()``
+    runs every time, so the update's autograd graph is unchanged. Same ops, same values: a
+    cached result is bit-identical to a fresh one.
+    """
+    if torch.is_grad_enabled():
+        return compute()
+    stamp = tuple((t.data_ptr(), t._version) for t in sources)
+    cache = owner.__dict__.setdefault("_derived_cache", {})
+    hit = cache.get(key)
+    if hit is not None and hit[0] == stamp:
+        return hit[1]
+    value = compute()
+    cache[key] = (stamp, value)
+    return value
 
 
 def _check_activation(activation: str) -> None:
@@ -214,13 +239,23 @@ class AgentMLP(nn.Module):
             # layer's weight act as a per-agent bias, so the id costs nothing per sample (with
             # the concatenation, the first matmul widens with the number of agents).
             first, *rest = self.net  # (slicing a Sequential builds a new one on every call)
-            w = first.weight
-            bias = first.bias + w[:, self.in_dim :].T  # [n_agents, hidden]
-            h = nn.functional.linear(x, w[:, : self.in_dim]).add_(bias)
+            w_obs, bias = derived_tensors(
+                self, "first_layer", (first.weight, first.bias), self._first_layer
+            )
+            h = nn.functional.linear(x, w_obs).add_(bias)
             for layer in rest:
                 h = layer(h)
             return h
         return self.net(x)
+
+    def _first_layer(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The first layer's observation weights and its per-agent bias ``[n_agents, hidden]``.
+
+        The weights are copied contiguous: a matmul with the strided slice is ~3x slower on
+        rollout-sized inputs (same values)."""
+        first = self.net[0]
+        w = first.weight
+        return w[:, : self.in_dim].contiguous(), first.bias + w[:, self.in_dim :].T
 
 
 class GaussianActor(nn.Module):
@@ -278,6 +313,9 @@ class GaussianActor(nn.Module):
 
     def std(self) -> torch.Tensor:
         """``sigmoid(log_std / std_x_coef) * std_y_coef``, shaped like ``log_std``."""
+        return derived_tensors(self, "std", (self.log_std,), self._std)
+
+    def _std(self) -> torch.Tensor:
         return torch.sigmoid(self.log_std / self.std_x_coef) * self.std_y_coef
 
     def mean(self, obs: torch.Tensor) -> torch.Tensor:

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from acppo.networks import derived_tensors
+
 __all__ = ["ValueNorm"]
 
 
@@ -88,7 +90,13 @@ class ValueNorm(nn.Module):
     def denormalize(self, y: torch.Tensor) -> torch.Tensor:
         """``y * std + mean``, the inverse of :meth:`normalize`."""
         self._check(y)
-        return (y * self.std.to(y.dtype) + self.mean.to(y.dtype)).to(y.dtype)
+        std, mean = derived_tensors(
+            self, f"stats_{y.dtype}", (self.mean, self.var), lambda: self._stats(y.dtype)
+        )
+        return (y * std + mean).to(y.dtype)
+
+    def _stats(self, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.std.to(dtype), self.mean.to(dtype)
 
     def extra_repr(self) -> str:
         return f"shape={self.shape}, min_var={self.min_var}"

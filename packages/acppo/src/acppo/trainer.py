@@ -189,6 +189,10 @@ class Trainer:
         )
         finished: list[float] = []
         obs, state = self._obs, self._state
+        # numpy views of the env-side buffers: a numpy assignment costs ~1 us, a tensor
+        # conversion and indexed copy ~15 us, per step (float64 -> float32 rounds the same).
+        rewards_np, terminated_np = buf.rewards.numpy(), buf.terminated.numpy()
+        truncated_np = buf.truncated.numpy()
         for t in range(cfg.rollout_length):
             actions, logp = model.act(obs, state, self.generator)
             buf.obs[t], buf.states[t], buf.actions[t] = obs, state, actions
@@ -197,9 +201,7 @@ class Trainer:
                 buf.values[t] = model.value(obs, state)
             clipped = self.spec.clip(actions.numpy().astype(np.float64))
             next_obs, rewards, terminated, truncated, infos = env.step(clipped)
-            buf.rewards[t] = torch.as_tensor(rewards, dtype=torch.float32)
-            buf.terminated[t] = torch.as_tensor(terminated)
-            buf.truncated[t] = torch.as_tensor(truncated)
+            rewards_np[t], terminated_np[t], truncated_np[t] = rewards, terminated, truncated
             obs, state = self._padded(next_obs), self._env_state()
             buf.next_obs[t], buf.next_states[t] = obs, state
             if "_final_obs" in infos:
@@ -258,23 +260,7 @@ class Trainer:
                 batch, finished = self.rollouts.collect(self.model)
             else:
                 batch, finished = self.collect()
-            # Algorithms without an agent order (MADDPG) get the fixed one.
-            if getattr(cfg, "agent_order", "fixed") == "random":
-                order = torch.as_tensor(self.order_rng.permutation(self.n_agents))
-            else:
-                order = torch.arange(self.n_agents)
-            try:
-                metrics = self.model.update(batch, order, self.generator)
-            except FloatingPointError as err:
-                ckpt = self.run_dir / "checkpoint.pt"
-                last = (
-                    f"the last good checkpoint is {ckpt}"
-                    if ckpt.exists()
-                    else f"no checkpoint has been written yet in {self.run_dir}"
-                )
-                raise FloatingPointError(
-                    f"{err} at iteration {self.iteration + 1}; {last}"
-                ) from err
+            metrics = self.update(batch)
             self.iteration += 1
             self.global_step += self.batch_size
             self._recent_returns = (self._recent_returns + finished)[-20:]
@@ -319,6 +305,34 @@ class Trainer:
                 result["video"] = f"skipped: {err}"
                 print(f"video skipped: {err}")
         return result
+
+    def update(self, batch: Batch) -> dict[str, float]:
+        """The model's update on ``batch`` with this iteration's agent order, on
+        ``update_threads`` torch threads; returns its metrics.
+
+        A non-finite loss (``FloatingPointError`` from the model) is re-raised naming the
+        iteration and the last good checkpoint.
+        """
+        cfg = self.cfg
+        # Algorithms without an agent order (MADDPG) get the fixed one.
+        if getattr(cfg, "agent_order", "fixed") == "random":
+            order = torch.as_tensor(self.order_rng.permutation(self.n_agents))
+        else:
+            order = torch.arange(self.n_agents)
+        threads = cfg.update_threads or cfg.torch_threads
+        torch.set_num_threads(threads)
+        try:
+            return self.model.update(batch, order, self.generator)
+        except FloatingPointError as err:
+            ckpt = self.run_dir / "checkpoint.pt"
+            last = (
+                f"the last good checkpoint is {ckpt}"
+                if ckpt.exists()
+                else f"no checkpoint has been written yet in {self.run_dir}"
+            )
+            raise FloatingPointError(f"{err} at iteration {self.iteration + 1}; {last}") from err
+        finally:
+            torch.set_num_threads(cfg.torch_threads)
 
     @torch.no_grad()
     def evaluate(self, episodes: int) -> dict[str, Any]:
