@@ -93,6 +93,7 @@ def bench_train(
     iterations: int,
     torch_threads: int = 1,
     update_threads: int | None = None,
+    num_threads: int = 2,
 ) -> tuple[list[Row], dict]:
     """Section 1: collect + update iterations of ACPPO-PS on HalfCheetah 6x1."""
     batch = num_envs * rollout_length
@@ -107,6 +108,7 @@ def bench_train(
         total_steps=batch * iterations,
         torch_threads=torch_threads,
         update_threads=update_threads,
+        num_threads=num_threads,
         progress=False,
     )
     trainer = _trainer(cfg)
@@ -224,6 +226,12 @@ def main(argv: list[str] | None = None) -> None:
         default=_cores(),
         help=f"torch threads of section 1's updates (default {_cores()}: one per core)",
     )
+    parser.add_argument(
+        "--num-threads",
+        type=int,
+        default=2,
+        help="threads stepping section 1's physics (the config's num_threads, default 2)",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.torch_threads)
 
@@ -243,6 +251,7 @@ def main(argv: list[str] | None = None) -> None:
     print(
         f"python {platform.python_version()}, torch {torch.__version__}, "
         f"torch threads {args.torch_threads} (section 1 updates: {args.update_threads}), "
+        f"physics threads {args.num_threads}, "
         f"cpus {os.cpu_count()}, "
         f"load average at start {_load()}"
     )
@@ -250,7 +259,10 @@ def main(argv: list[str] | None = None) -> None:
 
     if not args.no_train:
         rows, summary = bench_train(
-            **train_kw, torch_threads=args.torch_threads, update_threads=args.update_threads
+            **train_kw,
+            torch_threads=args.torch_threads,
+            update_threads=args.update_threads,
+            num_threads=args.num_threads,
         )
         all_rows += rows
         k = train_kw
