@@ -22,9 +22,8 @@ named from the task, algorithm, preset, overrides, budget and seed (no timestamp
 (``eval.json`` present), resumes the interrupted ones from their last checkpoint
 (``Trainer.resume``: exactly as if they had not stopped) and starts the others, so a grid can be
 completed over several sittings; a checkpoint is written about every ``CHECKPOINT_STEPS`` env
-steps. (The matrix game's vector env cannot save its state, so ``Trainer.resume`` refuses its
-checkpoints: an interrupted matrix-game run is restarted, which gives the same result; its runs
-are short.) A run directory whose ``config.json`` differs from the grid's config (the grid or a
+steps. (A task whose env cannot save its state, such as a third-party ParallelEnv whose
+instances do not pickle, is restarted instead: ``Trainer.resume`` refuses its checkpoints.) A run directory whose ``config.json`` differs from the grid's config (the grid or a
 preset changed) is reported and left alone: delete it, or use another ``--root``. Each Ray task
 is one run with ``--num-cpus`` CPUs (default 1: two runs at once on 2 cores), one torch thread
 and one physics thread. A failed run is reported (which run, the error) without stopping the
@@ -328,11 +327,12 @@ def _last_iteration(directory: Path) -> int:
 def checkpointable(cfg) -> bool:
     """Whether the task's vector env can save its state in a checkpoint (else a run cannot be
     resumed mid-way, only restarted)."""
-    from acppo.trainer import make_env
+    from acppo.trainer import env_state, make_env
 
     env = make_env(cfg, num_envs=1)
     try:
-        return hasattr(env, "get_state") and hasattr(env, "set_state")
+        env.reset(seed=cfg.seed)
+        return env_state(env)[0] is not None
     finally:
         getattr(env, "close", lambda: None)()
 
@@ -358,8 +358,8 @@ def execute(run: Run, directory: str) -> dict[str, Any]:
         os.replace(tmp, path / RUN_FILE)
         outcome = "finished"
         if state == "partial" and not checkpointable(cfg):
-            # Trainer.resume refuses a checkpoint without the env's state (the matrix game's
-            # generic adapter has no get_state): the run starts again, with the same result.
+            # Trainer.resume refuses a checkpoint without the env's state (e.g. a generic
+            # ParallelEnv whose instances do not pickle): the run starts again.
             outcome, result["restarted"] = "restarted", "the env cannot be checkpointed mid-run"
         elif state == "partial":
             outcome = "resumed"

@@ -17,6 +17,7 @@ from acppo.networks import (  # noqa: E402
     GaussianActor,
     ValueNet,
     append_agent_id,
+    frozen_weights,
     make_mlp,
 )
 from acppo.normalization import ValueNorm  # noqa: E402
@@ -432,42 +433,48 @@ def test_shared_network_with_agent_id_is_the_mlp_on_the_concatenated_one_hot():
         torch.testing.assert_close(net(x), net.net(append_agent_id(x, 5)))
 
 
-def test_no_grad_caches_follow_every_weight_change():
-    """The rollout caches (first layer with the agent id, std, value-norm stats) are reused
-    only while the weights are unchanged: after an optimiser step, a load_state_dict and a
-    ValueNorm update the no-grad outputs equal fresh ones, and grad-enabled calls still carry
-    gradients to every parameter."""
+def test_frozen_weights_reuses_derived_tensors_only_inside_the_block():
+    """Inside frozen_weights the no-grad outputs (first layer with the agent id, std,
+    value-norm stats) equal fresh ones and the derived tensors are computed once; outside it
+    nothing is cached, so a weight change (here by a fused Adam step, which leaves the version
+    counters alone) is seen at once; grad-enabled calls inside the block still carry gradients
+    to every parameter."""
     torch.manual_seed(0)
     actor = GaussianActor(4, 2, n_agents=3, sharing="shared")
     norm = ValueNorm((3,))
+    norm.update(torch.randn(50, 3) * 4 + 2)
     obs, v = torch.randn(5, 3, 4), torch.randn(5, 3)
 
-    def fresh_mean():
-        return actor.body.net(append_agent_id(obs, 3))
-
-    def fresh_std():
-        return torch.sigmoid(actor.log_std / actor.std_x_coef) * actor.std_y_coef
-
-    def check():
+    def outputs():
         with torch.no_grad():
-            mean, std, denorm = actor.mean(obs), actor.std(), norm.denormalize(v)
-        torch.testing.assert_close(mean, fresh_mean())
-        torch.testing.assert_close(std, fresh_std())
-        torch.testing.assert_close(denorm, v * norm.std.float() + norm.mean.float())
+            return actor.mean(obs), actor.std(), norm.denormalize(v)
 
-    check()  # fills the caches
-    opt = torch.optim.SGD(actor.parameters(), lr=0.5)
-    loss = actor.mean(obs).square().sum() + actor.std().sum()
-    loss.backward()
-    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in actor.parameters())
+    def fresh():
+        std = torch.sigmoid(actor.log_std / actor.std_x_coef) * actor.std_y_coef
+        return (
+            actor.body.net(append_agent_id(obs, 3)),
+            std,
+            v * norm.std.float() + norm.mean.float(),
+        )
+
+    calls = []
+    first_layer = actor.body._first_layer
+    actor.body._first_layer = lambda: calls.append(1) or first_layer()
+    with frozen_weights():
+        for _ in range(3):
+            for got, want in zip(outputs(), fresh()):
+                torch.testing.assert_close(got, want)
+        assert len(calls) == 1
+        loss = actor.mean(obs).square().sum() + actor.std().sum()
+        loss.backward()
+        assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in actor.parameters())
+    opt = torch.optim.Adam(actor.parameters(), lr=0.5, fused=True)
     opt.step()
-    check()
-    other = GaussianActor(4, 2, n_agents=3, sharing="shared")
-    actor.load_state_dict(other.state_dict())
-    check()
-    torch.testing.assert_close(actor.mean(obs), other.mean(obs))
-    norm.update(torch.randn(50, 3) * 4 + 2)
-    check()
+    norm.update(torch.randn(50, 3))
+    before = len(calls)
+    for got, want in zip(outputs(), fresh()):
+        torch.testing.assert_close(got, want)
+    assert len(calls) == before + 1  # not cached outside the block
 
 
 def test_advantage_net_is_mlp_on_concat():

@@ -143,22 +143,35 @@ def test_batch_is_the_workers_collects_in_worker_order(local_ray, tmp_path):
     assert distributed.worker_seed(7, 0) != distributed.worker_seed(7, 1)
 
 
-def test_worker_state_round_trip_without_get_state_env():
-    # The matrix game's generic adapter has no get_state: a restored worker resets its env
-    # (exact for this stateless one-step game) and restores the generator.
+def test_worker_state_round_trip_of_the_generic_adapter(monkeypatch):
+    # The matrix game runs on the generic ParallelEnv adapter, whose state is its pickled
+    # instances: a restored worker continues exactly.
     cfg = preset("tuned", env="matrix_game", num_envs=3, rollout_length=4, total_steps=24)
     cfg = dataclasses.replace(cfg, workers=2, progress=False)
     worker = RolloutWorker(cfg, 1)
     weights = worker.collector.model.state_dict()
     worker.collect(weights)
     state = worker.get_state()
-    assert state["env"] is None
+    assert state["env"] is not None
     after = worker.collect(weights)
-    with pytest.warns(RuntimeWarning, match="no get_state"):
-        fresh = RolloutWorker(cfg, 1, state)
-    assert_same_batch(fresh.collect(weights)[0], after[0])
+    assert_same_batch(RolloutWorker(cfg, 1, state).collect(weights)[0], after[0])
     with pytest.raises(ValueError, match="worker 1 given to worker 0"):
         RolloutWorker(cfg, 0, state)
+
+    # Instances that do not pickle: the worker is reset instead (exact for this stateless
+    # one-step game), with a warning that says why, and the generator is restored.
+    adapter = type(worker.collector.env)
+
+    def unpicklable(self):
+        raise TypeError("SomeEnv cannot be checkpointed: its instances do not pickle")
+
+    monkeypatch.setattr(adapter, "get_state", unpicklable)
+    state = worker.get_state()
+    assert state["env"] is None and "do not pickle" in state["env_unsaved"]
+    after = worker.collect(weights)
+    with pytest.warns(RuntimeWarning, match="do not pickle"):
+        fresh = RolloutWorker(cfg, 1, state)
+    assert_same_batch(fresh.collect(weights)[0], after[0])
 
 
 # --------------------------------------------------------------------------------------------

@@ -3,8 +3,8 @@ MAPPO x 2 seeds, 20 iterations of 100 steps) with a local Ray instance.
 
 One Ray session covers everything that trains: three fresh runs; two runs interrupted beforehand
 (``Trainer.train(max_iterations=k)`` with the runner's config) that must end with the metrics of
-an uninterrupted run: one of the grid (the matrix game, whose vector env cannot be checkpointed
-mid-run, so the runner restarts it) and a tiny HalfCheetah run (resumed from its checkpoint);
+an uninterrupted run, both resumed from their checkpoints: one of the grid (the matrix game, on
+the generic ParallelEnv adapter) and a tiny HalfCheetah run (the fast vector env);
 and one run that fails and must be reported without stopping the others. A second invocation of the CLI must skip the finished runs (without
 starting Ray) and leave their files untouched; the summary must write the CSVs and the plot,
 and redraw the plot from the CSVs alone.
@@ -109,8 +109,8 @@ def test_sweep_resume_skip_and_summary(reproduce, tmp_path, capsys, monkeypatch)
     dirs = [reproduce.run_dir(root, r) for r in runs]
 
     # Interrupted runs (Trainer.train(max_iterations=k) with the runner's config), and the same
-    # runs uninterrupted elsewhere: a grid run of the matrix game, whose vector env cannot be
-    # checkpointed mid-run (the runner restarts it), and a MuJoCo run (resumed exactly).
+    # runs uninterrupted elsewhere: a grid run of the matrix game (the generic adapter) and a
+    # MuJoCo run (the fast vector env), both resumed exactly.
     mujoco = reproduce.Run("HalfCheetah-6x1", "acppo-ps", "tuned", 1, 5 * 40, TINY_MUJOCO)
     interrupted = {runs[3]: 10, mujoco: 2}
     for run, k in interrupted.items():
@@ -132,13 +132,11 @@ def test_sweep_resume_skip_and_summary(reproduce, tmp_path, capsys, monkeypatch)
         runs[0].name: "finished",
         runs[1].name: "finished",
         runs[2].name: "finished",
-        # "resumed" once the matrix game's vector env can save its state.
-        runs[3].name: outcomes[runs[3].name],
+        runs[3].name: "resumed",
         mujoco.name: "resumed",
         broken.name: "failed",
     }
-    assert outcomes[runs[3].name] in ("restarted", "resumed")
-    assert results[4]["resumed_from"] == 2
+    assert results[3]["resumed_from"] == 10 and results[4]["resumed_from"] == 2
     assert "NoSuchRobot" in results[5]["error"]
     out = capsys.readouterr().out
     assert f"FAILED {broken.name}" in out and "1 failed" in out
@@ -225,3 +223,24 @@ def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
     assert sorted(p.name for p in directory.iterdir()) == ["config.json"]
     assert reproduce.main(["--experiment", "tiny", "--root", str(tmp_path), "--dry-run"]) == 0
     assert f"mismatch  {run.name}" in capsys.readouterr().out
+
+
+def test_run_whose_env_cannot_be_saved_is_restarted(reproduce, tmp_path, monkeypatch):
+    """A checkpoint without the env's state (an env whose instances do not pickle) cannot be
+    resumed: the runner starts the run again, and it ends as an uninterrupted run does."""
+    import acppo.trainer
+
+    monkeypatch.setattr(acppo.trainer, "env_state", lambda env: (None, "instances do not pickle"))
+    run = reproduce.expand("tiny")[0]
+    directory = reproduce.run_dir(tmp_path / "grid", run)
+    cfg = reproduce.build_config(run)
+    assert not reproduce.checkpointable(cfg)
+    Trainer(cfg, directory).train(max_iterations=5)
+    with pytest.raises(ValueError, match="instances do not pickle"):
+        Trainer.resume(directory)
+    result = reproduce.execute(run, str(directory))  # in this process: no Ray task
+    assert result["outcome"] == "restarted", result
+    Trainer(cfg, tmp_path / "reference").train()
+    assert reproducible(read_csv(directory / "metrics.csv")) == reproducible(
+        read_csv(tmp_path / "reference" / "metrics.csv")
+    )

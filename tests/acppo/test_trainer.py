@@ -158,6 +158,31 @@ def test_resume_equals_uninterrupted_run(tmp_path, algo):
     assert reproducible(read_metrics(tmp_path / "other"))[0] != reproducible(full_rows)[0]
 
 
+def test_resume_of_a_generic_parallel_env_run(tmp_path, monkeypatch):
+    # The matrix game runs on the generic ParallelEnv adapter, whose checkpointed state is its
+    # pickled instances: a resumed run equals the uninterrupted one.
+    cfg = preset(
+        "tuned", env="matrix_game", total_steps=6 * 50, num_envs=5, rollout_length=10,
+        eval_episodes=2, checkpoint_every=1, progress=False, seed=2,
+    )  # fmt: skip
+    full_eval = Trainer(cfg, tmp_path / "full").train()
+    Trainer(cfg, tmp_path / "part").train(max_iterations=3)
+    resumed = Trainer.resume(tmp_path / "part")
+    assert resumed.iteration == 3
+    assert resumed.train() == full_eval
+    assert reproducible(read_metrics(tmp_path / "part")) == reproducible(
+        read_metrics(tmp_path / "full")
+    )
+
+    # An env that cannot save its state: the checkpoint says why, and resume refuses it.
+    import acppo.trainer
+
+    monkeypatch.setattr(acppo.trainer, "env_state", lambda env: (None, "instances do not pickle"))
+    Trainer(cfg, tmp_path / "unsaved").train(max_iterations=2)
+    with pytest.raises(ValueError, match="cannot be resumed mid-run.*instances do not pickle"):
+        Trainer.resume(tmp_path / "unsaved")
+
+
 def test_early_stop_checkpoints_between_checkpoint_intervals(tmp_path):
     partial = Trainer(tiny(4, checkpoint_every=10), tmp_path).train(max_iterations=3)
     assert partial == {"iteration": 3, "complete": False}

@@ -4,6 +4,7 @@ implementations of VectorMultiAgentEnv (adapter, MaMuJoCoVectorEnv) against each
 from __future__ import annotations
 
 import importlib
+import pickle
 from functools import partial
 
 import gymnasium
@@ -566,3 +567,78 @@ def test_bad_actions_raise_like_the_vector_env(impl, make, match):
     with pytest.raises(ValueError, match=match):
         venv.step(make(venv))
     venv.step(good(venv))  # nothing was stepped: the env still works
+
+
+def _run(venv, actions):
+    """Outputs of ``venv.step`` for each of ``actions`` (a list of padded action arrays)."""
+    out = []
+    for a in actions:
+        obs, rew, term, trunc, infos = venv.step(a)
+        out.append((obs, rew, term, trunc, infos, venv.state()))
+    return out
+
+
+def _assert_same_outputs(a, b):
+    for step_a, step_b in zip(a, b, strict=True):
+        for x, y in zip(step_a, step_b, strict=True):
+            if isinstance(x, dict):
+                assert x.keys() == y.keys()
+                for k in x:
+                    _assert_same_outputs([(x[k],)], [(y[k],)])
+            else:
+                np.testing.assert_array_equal(x, y)
+
+
+class EzRelay(Relay, gymnasium.utils.EzPickle):
+    """Relay that pickles by constructor arguments, as most PettingZoo envs do."""
+
+    def __init__(self):
+        Relay.__init__(self)
+        gymnasium.utils.EzPickle.__init__(self)
+
+
+class Unpicklable(Relay):
+    def __init__(self):
+        super().__init__()
+        self.hook = lambda: None  # lambdas do not pickle
+
+
+@pytest.mark.parametrize("env_fn", [Relay, EzRelay])
+def test_adapter_state_round_trip_continues_exactly(env_fn):
+    """get_state mid-episode (agents have left, episodes of random lengths auto-reset) and
+    set_state on a fresh adapter: the next steps are identical, also where an episode ends,
+    and also for an env whose pickling would otherwise rebuild it from its arguments."""
+    rng = np.random.default_rng(0)
+    venv = vectorize(env_fn, 3)
+    venv.reset(seed=5)
+    shape = (3, 3, 1)
+    for _ in range(4):
+        venv.step(rng.uniform(-1, 1, shape))
+    state = venv.get_state()
+    pickle.loads(pickle.dumps(state))  # checkpoints pickle it
+    actions = [rng.uniform(-1, 1, shape) for _ in range(12)]
+    expected = _run(venv, actions)
+    assert any("_final_obs" in step[4] for step in expected)  # the test crosses episode ends
+
+    fresh = vectorize(env_fn, 3)
+    fresh.set_state(state)
+    _assert_same_outputs(_run(fresh, actions), expected)
+    # The state is a copy: stepping the source afterwards does not change it.
+    again = vectorize(env_fn, 3)
+    again.set_state(state)
+    _assert_same_outputs(_run(again, actions), expected)
+    # Sanity: without the state, the same actions give other outputs.
+    other = vectorize(env_fn, 3)
+    other.reset(seed=6)
+    with pytest.raises(AssertionError):
+        _assert_same_outputs(_run(other, actions), expected)
+
+    with pytest.raises(ValueError, match="of 3 copies, this env has 2"):
+        vectorize(Relay, 2).set_state(state)
+
+
+def test_adapter_state_of_unpicklable_instances_is_refused_by_name():
+    venv = vectorize(Unpicklable, 2)
+    venv.reset(seed=0)
+    with pytest.raises(TypeError, match="Unpicklable cannot be checkpointed"):
+        venv.get_state()

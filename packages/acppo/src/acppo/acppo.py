@@ -25,7 +25,7 @@ import torch
 from acppo.algorithm import Algorithm, EnvSpec, gradient_step, make_optimizer, minibatches
 from acppo.coefficient import constraint_coefficient
 from acppo.config import PRESETS, TASK_DEFAULTS, ACPPOConfig
-from acppo.networks import AdvantageNet, GaussianActor, ValueNet, derived_tensors
+from acppo.networks import AdvantageNet, GaussianActor, ValueNet
 from acppo.normalization import ValueNorm
 from acppo.storage import Batch
 
@@ -193,6 +193,5 @@ def sample_gaussian(
     else:
         noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
     actions = mean + std * noise
-    log_std = derived_tensors(actor, "log_of_std", (actor.log_std,), lambda: torch.log(std))
-    log_prob = (-0.5 * noise.square() - log_std - _LOG_SQRT_2PI) * act_mask
+    log_prob = (-0.5 * noise.square() - torch.log(std) - _LOG_SQRT_2PI) * act_mask
     return actions * act_mask, log_prob.sum(-1)

@@ -179,11 +179,16 @@ class RolloutWorker:
 
     def get_state(self) -> dict:
         """Where this worker is: enough for a fresh worker to continue bit-identically (for
-        envs with ``get_state``, as every mamujoco_pz vector env)."""
+        envs that can save their state: every mamujoco_pz vector env, and the generic adapter
+        over instances that pickle)."""
+        from acppo.trainer import env_state
+
         c = self.collector
+        env, unsaved = env_state(c.env)
         return {
             "worker": self.worker,
-            "env": c.env.get_state() if hasattr(c.env, "get_state") else None,
+            "env": env,
+            "env_unsaved": unsaved,
             "generator": c.generator.get_state(),
             "obs": c._obs.clone(),
             "state": c._state.clone(),
@@ -198,10 +203,11 @@ class RolloutWorker:
             c.env.set_state(state["env"])
             c._obs, c._state = state["obs"].clone(), state["state"].clone()
             return
-        # An env without get_state (the generic ParallelEnv adapter, e.g. the matrix game) can
-        # only start afresh: exact for stateless one-step games, not in general.
+        # An env that cannot save its state (no get_state, or instances that do not pickle)
+        # can only start afresh: exact for stateless one-step games, not in general.
+        reason = state.get("env_unsaved") or f"{type(c.env).__name__} has no get_state"
         warnings.warn(
-            f"rollout worker {self.worker}: {type(c.env).__name__} has no get_state, so it is "
+            f"rollout worker {self.worker}: its env's state was not saved ({reason}), so it is "
             "reset instead of restored (exact only if its episodes do not carry state)",
             RuntimeWarning,
             stacklevel=2,

@@ -20,8 +20,9 @@ Initialisation follows MAPPO/HARL: orthogonal weights, zero biases, hidden gain
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from typing import Literal
+import contextlib
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, Literal
 
 import torch
 from torch import nn
@@ -44,28 +45,43 @@ Sharing = Literal["shared", "heterogeneous"]
 SHARING_MODES: tuple[str, ...] = ("shared", "heterogeneous")
 
 
-def derived_tensors(
-    owner: object, key: str, sources: Sequence[torch.Tensor], compute: Callable[[], object]
-) -> object:
-    """``compute()``, reused by no-grad calls while none of ``sources`` has changed.
+_FROZEN: dict[tuple[int, str], tuple[object, object]] | None = None
+
+
+@contextlib.contextmanager
+def frozen_weights() -> Iterator[None]:
+    """A block in which no network's weights change (a rollout, an evaluation): tensors that
+    :func:`derived_tensors` derives from the weights are computed once in it and reused.
 
     Rollouts call the networks once per env step with a handful of rows, where a few tensor ops
     that depend only on the weights (slices, transposes, the std's sigmoid, dtype casts) cost as
-    much as the forward pass. Under ``torch.no_grad`` their result is kept on ``owner`` and
-    recomputed when a source's storage or version counter changes (every in-place update does
-    that: optimiser steps, ``load_state_dict``, ``copy_``). With gradients enabled ``compute()``
-    runs every time, so the update's autograd graph is unchanged. Same ops, same values: a
-    cached result is bit-identical to a fresh one.
+    much as the forward pass. Same ops, same values: the outputs are bit-identical to those
+    outside the block. Changing weights inside the block is not detected (their version
+    counters would not do: fused and foreach optimisers update parameters without bumping
+    them). Blocks nest; the cache is dropped when the outermost one ends.
     """
-    if torch.is_grad_enabled():
+    global _FROZEN
+    outer = _FROZEN
+    if outer is None:
+        _FROZEN = {}
+    try:
+        yield
+    finally:
+        _FROZEN = outer
+
+
+def derived_tensors(owner: object, key: str, compute: Callable[[], Any]) -> Any:
+    """``compute()``; inside :func:`frozen_weights` and without gradients, computed once per
+    ``(owner, key)`` for the block. With gradients enabled it always runs, so the update's
+    autograd graph is unchanged."""
+    cache = _FROZEN
+    if cache is None or torch.is_grad_enabled():
         return compute()
-    stamp = tuple((t.data_ptr(), t._version) for t in sources)
-    cache = owner.__dict__.setdefault("_derived_cache", {})
-    hit = cache.get(key)
-    if hit is not None and hit[0] == stamp:
+    hit = cache.get((id(owner), key))
+    if hit is not None and hit[0] is owner:
         return hit[1]
     value = compute()
-    cache[key] = (stamp, value)
+    cache[(id(owner), key)] = (owner, value)  # the owner is kept alive: its id stays unique
     return value
 
 
@@ -239,9 +255,7 @@ class AgentMLP(nn.Module):
             # layer's weight act as a per-agent bias, so the id costs nothing per sample (with
             # the concatenation, the first matmul widens with the number of agents).
             first, *rest = self.net  # (slicing a Sequential builds a new one on every call)
-            w_obs, bias = derived_tensors(
-                self, "first_layer", (first.weight, first.bias), self._first_layer
-            )
+            w_obs, bias = derived_tensors(self, "first_layer", self._first_layer)
             h = nn.functional.linear(x, w_obs).add_(bias)
             for layer in rest:
                 h = layer(h)
@@ -313,7 +327,7 @@ class GaussianActor(nn.Module):
 
     def std(self) -> torch.Tensor:
         """``sigmoid(log_std / std_x_coef) * std_y_coef``, shaped like ``log_std``."""
-        return derived_tensors(self, "std", (self.log_std,), self._std)
+        return derived_tensors(self, "std", self._std)
 
     def _std(self) -> torch.Tensor:
         return torch.sigmoid(self.log_std / self.std_x_coef) * self.std_y_coef

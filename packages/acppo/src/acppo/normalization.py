@@ -90,9 +90,7 @@ class ValueNorm(nn.Module):
     def denormalize(self, y: torch.Tensor) -> torch.Tensor:
         """``y * std + mean``, the inverse of :meth:`normalize`."""
         self._check(y)
-        std, mean = derived_tensors(
-            self, f"stats_{y.dtype}", (self.mean, self.var), lambda: self._stats(y.dtype)
-        )
+        std, mean = derived_tensors(self, f"stats_{y.dtype}", lambda: self._stats(y.dtype))
         return (y * std + mean).to(y.dtype)
 
     def _stats(self, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:

@@ -28,6 +28,7 @@ from acppo.algorithm import EnvSpec
 from acppo.config import TrainConfig
 from acppo.gae import compute_gae
 from acppo.memory import keep_freed_memory
+from acppo.networks import frozen_weights
 from acppo.registry import algorithm
 from acppo.storage import Batch, RolloutBuffer
 
@@ -51,6 +52,18 @@ def make_env(cfg: TrainConfig, num_envs: int | None = None, seed_offset: int = 0
         num_threads=cfg.num_threads,
         max_cycles=cfg.max_cycles,
     )
+
+
+def env_state(env: Any) -> tuple[Any, str | None]:
+    """``(env.get_state(), None)``, or ``(None, why)`` for an env that cannot save its state
+    (no ``get_state``, or one that raises ``TypeError``, as the generic adapter does for
+    instances that do not pickle). A run of such an env can only restart, not resume."""
+    if not hasattr(env, "get_state"):
+        return None, f"{type(env).__name__} has no get_state"
+    try:
+        return env.get_state(), None
+    except TypeError as err:
+        return None, str(err)
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:
@@ -107,9 +120,9 @@ class Trainer:
             "obs": self._obs,
             "state": self._state,
             "recent_returns": self._recent_returns,
-            "env": self.env.get_state() if hasattr(self.env, "get_state") else None,
             "rollouts": self.rollouts.get_state() if self.rollouts is not None else None,
         }
+        state["env"], state["env_unsaved"] = env_state(self.env)
         tmp = self.run_dir / "checkpoint.pt.tmp"
         torch.save(state, tmp)
         os.replace(tmp, self.run_dir / "checkpoint.pt")
@@ -134,7 +147,10 @@ class Trainer:
         if state["env"] is not None:
             trainer.env.set_state(state["env"])
         elif trainer.iteration:
-            raise ValueError("this env cannot be checkpointed mid-run (no get_state)")
+            reason = state.get("env_unsaved") or "it has no get_state"
+            raise ValueError(
+                f"{run_dir} cannot be resumed mid-run: the env's state was not saved ({reason})"
+            )
         trainer._rollouts_state = state.get("rollouts")
         trainer._truncate_metrics()
         return trainer
@@ -176,7 +192,11 @@ class Trainer:
     def collect(self) -> tuple[Batch, list[float]]:
         """One rollout of ``rollout_length`` steps from every env; for on-policy algorithms also
         the values and GAE (time-limit aware: a truncated episode bootstraps from the value of
-        its final observation)."""
+        its final observation). The weights are frozen meanwhile (``frozen_weights``)."""
+        with frozen_weights():
+            return self._collect()
+
+    def _collect(self) -> tuple[Batch, list[float]]:
         cfg, env, model = self.cfg, self.env, self.model
         on_policy = model.on_policy
         buf = RolloutBuffer(
@@ -335,6 +355,7 @@ class Trainer:
             torch.set_num_threads(cfg.torch_threads)
 
     @torch.no_grad()
+    @frozen_weights()
     def evaluate(self, episodes: int) -> dict[str, Any]:
         """Mean team return of the deterministic policy over ``episodes`` fresh episodes."""
         if episodes == 0:

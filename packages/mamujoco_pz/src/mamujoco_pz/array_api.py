@@ -33,6 +33,8 @@ default to the next-step convention instead.)
 
 from __future__ import annotations
 
+import io
+import pickle
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
@@ -163,6 +165,28 @@ def _is_numeric_scalar(value: Any) -> bool:
     if isinstance(value, (bool, int, float, np.bool_, np.integer, np.floating)):
         return True
     return isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "biuf"
+
+
+def _restore_attributes(obj: object, attributes: dict[str, Any]) -> None:
+    obj.__dict__.update(attributes)
+
+
+class _AttributePickler(pickle.Pickler):
+    """Pickles ``EzPickle`` objects by their attributes, not by their constructor arguments."""
+
+    def reducer_override(self, obj: Any) -> Any:
+        if isinstance(obj, gymnasium.utils.EzPickle) and not isinstance(obj, type):
+            cls = type(obj)
+            # (callable, args, state, listitems, dictitems, state_setter): the object is
+            # memoised before its attributes are pickled, so reference cycles are kept.
+            return (cls.__new__, (cls,), dict(obj.__dict__), None, None, _restore_attributes)
+        return NotImplemented
+
+
+def _dump_instances(envs: list[ParallelEnv]) -> bytes:
+    buffer = io.BytesIO()
+    _AttributePickler(buffer, protocol=pickle.HIGHEST_PROTOCOL).dump(envs)
+    return buffer.getvalue()
 
 
 class ParallelEnvVectorAdapter:
@@ -396,6 +420,54 @@ class ParallelEnvVectorAdapter:
         flat = np.concatenate([observations[a] for a in self.possible_agents], axis=1)
         out.reshape(self.num_envs, -1)[:, self._padded_obs_index] = flat
         return out
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed to continue exactly from here (for checkpoints): the wrapped
+        instances, pickled (their random streams included), and the adapter's own bookkeeping
+        (live agents, last observations, step counters, returns). Picklable.
+
+        Instances are pickled with their attributes as they are now: objects that pickle by
+        constructor arguments (Gymnasium's and PettingZoo's ``EzPickle``, which would come back
+        as new, un-reset envs) are saved attribute by attribute instead.
+
+        Raises:
+            TypeError: an instance does not pickle (the message names its type and the
+                reason); such an env cannot be checkpointed mid-episode.
+        """
+        try:
+            envs = _dump_instances(self.envs)
+        except Exception as err:  # any pickling failure: the env holds something unpicklable
+            raise TypeError(
+                f"{type(self.envs[0]).__name__} cannot be checkpointed: its instances do not "
+                f"pickle ({type(err).__name__}: {err})"
+            ) from err
+        return {
+            "num_envs": self.num_envs,
+            "envs": envs,
+            "live": [list(live) for live in self._live],
+            "obs": {a: v.copy() for a, v in self._obs.items()},
+            "steps": self._steps.copy(),
+            "returns": self._returns.copy(),
+            "needs_reset": self._needs_reset,
+        }
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`get_state`'s result (same task and ``num_envs``): the wrapped
+        instances are replaced by the saved ones."""
+        if state["num_envs"] != self.num_envs:
+            raise ValueError(
+                f"state is of {state['num_envs']} copies, this env has {self.num_envs}"
+            )
+        envs = pickle.loads(state["envs"])  # noqa: S301 - our own checkpoint
+        if [list(env.possible_agents) for env in envs] != [self.possible_agents] * self.num_envs:
+            raise ValueError("state is of another task (its possible_agents differ)")
+        self.close()
+        self.envs = envs
+        self._live = [list(live) for live in state["live"]]
+        self._obs = {a: np.array(v, copy=True) for a, v in state["obs"].items()}
+        self._steps = np.array(state["steps"], copy=True)
+        self._returns = np.array(state["returns"], copy=True)
+        self._needs_reset = bool(state["needs_reset"])
 
     def close(self) -> None:
         """Close every wrapped env."""
