@@ -584,3 +584,28 @@ def assert_nested_equal(got, want, where: str) -> None:
             assert_nested_equal(x, y, f"{where}[{k}]")
     else:
         assert_same(got, want, where)
+
+
+def test_gymnasium_asset_notice_is_not_printed_or_logged(tmp_path, monkeypatch, capfd):
+    """Gymnasium's half_cheetah.xml makes MuJoCo print a deprecation notice and append it to
+    MUJOCO_LOG.TXT in the working directory on every load; our loader drops that notice only,
+    turns other MuJoCo warnings into Python warnings and restores the previous handler."""
+    import mujoco
+
+    from mamujoco_pz.robots import base
+
+    monkeypatch.chdir(tmp_path)
+    path = base.gymnasium_asset("half_cheetah.xml")
+    model = base.load_xml(path)
+    assert model.nu == 6
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    captured = capfd.readouterr()
+    assert "settotalmass" not in captured.out + captured.err
+    assert mujoco.get_mju_user_warning() is None
+    # The same load without the filter entry: the notice comes back as a Python warning.
+    monkeypatch.setattr(base, "_ASSET_NOTICES", ("no such notice",))
+    with pytest.warns(RuntimeWarning, match="MuJoCo: compiler attribute 'settotalmass'"):
+        base.load_xml(path)
+    # The bare MuJoCo load does print and log it (so this test can tell the difference).
+    mujoco.MjModel.from_xml_path(path)
+    assert (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -9,6 +9,8 @@ Adding a partition is adding an entry to ``Robot.partitions``.
 from __future__ import annotations
 
 import os
+import threading
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -171,13 +173,42 @@ def qpos_qvel_state(skip_qpos: int, qvel_channel: str = "qvel") -> Callable[...,
     return refs
 
 
+# Notices MuJoCo gives about Gymnasium's own assets (half_cheetah.xml's settotalmass is what
+# gives the reference masses), dropped by load_xml.
+_ASSET_NOTICES = ("compiler attribute 'settotalmass' is deprecated",)
+_WARNING_HANDLER_LOCK = threading.Lock()
+
+
+def load_xml(path: str) -> mujoco.MjModel:
+    """``mujoco.MjModel.from_xml_path(path)`` without MuJoCo's notices about Gymnasium's assets.
+
+    MuJoCo's default warning handler prints every compiler warning and appends it to
+    ``MUJOCO_LOG.TXT`` in the working directory; Gymnasium's half_cheetah.xml triggers one on
+    every load. While this compiles, a handler of ours collects the warnings (the handler is
+    process-wide, hence the lock; the previous one is restored): the known asset notice is
+    dropped and any other warning is re-raised as a Python ``RuntimeWarning``.
+    """
+    messages: list[str] = []
+    with _WARNING_HANDLER_LOCK:
+        previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(messages.append)
+        try:
+            model = mujoco.MjModel.from_xml_path(path)
+        finally:
+            mujoco.set_mju_user_warning(previous)
+    for message in messages:
+        if not message.startswith(_ASSET_NOTICES):
+            warnings.warn(f"MuJoCo: {message}", RuntimeWarning, stacklevel=2)
+    return model
+
+
 def model_from_asset(default_xml: str) -> Callable[[Params], mujoco.MjModel]:
     """A model loader reading ``params['xml_file']`` (default: a Gymnasium asset)."""
 
     def load(p: Params) -> mujoco.MjModel:
         xml = p.get("xml_file") or default_xml
         path = xml if os.path.isabs(xml) else gymnasium_asset(xml)
-        return mujoco.MjModel.from_xml_path(path)
+        return load_xml(path)
 
     return load
 
