@@ -35,14 +35,13 @@ preset at 100k steps, seed 1: 416 at the final code (earlier builds of the same 
 differed in float rounding, gave 1296 / 1168 / 637 for seeds 1 / 2 / 3); the initial policy
 scores about -0.2."""
 
-MATRIX_XFAIL = (
-    "target not reached: tuned preset + TASK_DEFAULTS['matrix_game'] (clip_eps 0.5), 200k steps, "
-    "greedy return of seeds 1-5: ACPPO-PS 2.80 / 2.80 / 1.64 / 2.80 / 1.67 (3 of 5), ACPPO-D "
-    "1.52 / 1.66 / 1.75 / 2.80 / 1.81 (1 of 5). The seeds below the target are on the strip and "
-    "still climbing. Which seeds make it changes with float rounding: a build that added the "
-    "first layer's agent-id bias in another order gave PS 4 of 5 and D 2 of 5"
-)
-"""Measured on 2 shared cores on 2026-12-13; remove the xfail once the target is met."""
+MATRIX_MEASURED = {
+    "acppo-ps": "2.80 on seeds 1-5",
+    "acppo-d": "2.80 on seeds 1-5 (and on seeds 6-10)",
+}
+"""Greedy returns after 200k steps with the tuned preset and TASK_DEFAULTS['matrix_game'] (Adam,
+one policy epoch per batch), measured on 2026-12-13. With RMSprop and 5 epochs (the previous
+task defaults) only 1-3 seeds of 5 got there; docs/results.md, experiment 1."""
 
 
 def _train(tmp_path, **overrides) -> tuple[float, float]:
@@ -76,13 +75,11 @@ def _matrix_game(algo: str, tmp_path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=MATRIX_XFAIL)
 def test_matrix_game_acppo_ps(tmp_path) -> None:
     _matrix_game("acppo-ps", tmp_path)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=MATRIX_XFAIL)
 def test_matrix_game_acppo_d(tmp_path) -> None:
     _matrix_game("acppo-d", tmp_path)
 
@@ -129,15 +126,14 @@ def test_halfcheetah_2x3_baseline_improves(tmp_path, algo) -> None:
 
 MATRIX_BASELINE_SIGNAL = 0.2
 """Learning signal required of MAPPO and HAPPO on the matrix game: the mean greedy return over
-the seeds rises by this much over the initial policies' (the paper reports MAPPO failing to reach
-the optimum; the figures below go to docs/results.md)."""
+the seeds rises by this much over the initial policies' (the figures go to docs/results.md)."""
 MATRIX_BASELINE_MEASURED = {
-    "mappo": "0.81 / 0.68 / 0.80 / 0.70 / 0.74",
-    "happo": "0.98 / 1.04 / 0.98 / 1.09 / 1.02",
+    "mappo": "2.80 on seeds 1-5 (steps to a training return of 2.7: 30k-197k)",
+    "happo": "2.80 on seeds 1-5 (21k-26k)",
 }
-"""Greedy returns after 200k steps, seeds 1-5, tuned preset + the matrix game task defaults
-(initial policies about 0.0; docs/results.md, experiment 1). ACPPO-PS: 2.80 / 2.80 / 1.64 /
-2.80 / 1.67 with the same values."""
+"""Greedy returns after 200k steps, tuned preset + the matrix game task defaults (initial
+policies about 0.0; docs/results.md, experiment 1). With the earlier defaults (RMSprop for ACPPO,
+5 epochs) MAPPO stalled at 0.68-0.81 and HAPPO at 0.98-1.09."""
 
 
 @pytest.mark.slow

@@ -257,27 +257,27 @@ PRESETS: dict[str, ACPPOConfig] = {
 
 TASK_DEFAULTS: dict[str, dict[str, object]] = {
     # The matrix game (one-step bandit, reward only on the strip |x - y| < 0.01, x, y > 0).
-    # Measured: with the plain tuned values the means stall at ~0.2 (greedy ~0.5 after 200k).
-    # The mean can move only ~clip_eps * std per iteration (PPO ratio), and strip hits pull it
-    # up only once std is small, so: many iterations (50 envs x 10 steps = 500 per batch, 400
-    # iterations in 200k; one-step episodes, so rollout length is free), 5 epochs on 1
-    # mini-batch to keep the update short, a small std from the start (std_y_coef 0.04: std
-    # 0.03, at most 0.04; hits are then ~20% of samples) and no entropy bonus (it only holds
-    # std up), actor lr 1e-3 (measured on seed 4: 5e-4 climbs too slowly, greedy 1.59 at 200k;
-    # 3e-3 with std_y_coef 0.05 collapsed std to 0.002 and stalled at 0.26; 1e-2 is erratic).
-    # The climb along the diagonal is then the bottleneck: the PPO clip bounds each iteration's
-    # move of the mean to about clip_eps * std, and std must stay small for the strip to pay. A
-    # wider clip range (0.5) lets the means reach the corner: measured greedy returns at 200k,
-    # seeds 1-5, ACPPO-PS 2.80 / 2.80 / 1.64 / 2.80 / 1.67, ACPPO-D 1.52 / 1.66 / 1.75 / 2.80 /
-    # 1.81 (clip 0.2: PS 1.45-1.76, D 1.25-1.81; clip 0.8 did not help ACPPO-D on seeds 1, 3;
-    # actor lr 2e-3 collapsed PS seed 5). Which seeds get there changes with float rounding.
+    # Each agent's advantage is the team's, and whether a sample lands on the strip depends on
+    # the partner's noise as much as on the agent's own action: at greedy means of 0.8 and std
+    # 0.02 the exact gradient of one agent's mean is about +0.1, its estimate from a batch of
+    # 500 has a std of about 1.4. Several PPO epochs on such a batch fit its noise (measured
+    # with RMSprop, 5 epochs, clip 0.5: the means stall on the strip at 0.7-0.9, greedy
+    # 1.5-1.8, and only 1-3 seeds of 5 reach the corner at 200k). One epoch per batch with
+    # Adam averages the gradient over the last ~10 batches (its momentum, beta1 0.9) and climbs
+    # straight to the corner: measured greedy 2.80 on seeds 1-5 for ACPPO-PS and seeds 1-10 for
+    # ACPPO-D (actor lr 1e-3: ACPPO-D 4 of 5). With one epoch the PPO ratio is 1 throughout,
+    # so the clip range does not act. Also: many short batches (50 envs x 10 steps: one-step
+    # episodes, so the rollout length is free; 400 iterations in 200k), a small std from the
+    # start (std_y_coef 0.04: std 0.03, at most 0.04, so ~20% of samples hit the strip) and no
+    # entropy bonus (it only holds the std up). docs/results.md (experiment 1) has the figures
+    # and the variants that did not work.
     "matrix_game": {
-        "clip_eps": 0.5,
+        "optimizer": "adam",
         "num_envs": 50,
         "rollout_length": 10,
-        "ppo_epochs": 5,
+        "ppo_epochs": 1,
         "num_minibatches": 1,
-        "actor_lr": 1e-3,
+        "actor_lr": 2e-3,
         "std_y_coef": 0.04,
         "entropy_coef": 0.0,
     },
