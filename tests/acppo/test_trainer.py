@@ -183,6 +183,96 @@ def test_resume_of_a_generic_parallel_env_run(tmp_path, monkeypatch):
         Trainer.resume(tmp_path / "unsaved")
 
 
+THIRD_PARTY_ENV = """
+import gymnasium
+import numpy as np
+from pettingzoo import ParallelEnv
+
+
+class Reach(ParallelEnv):
+    # Two agents move a point on a line; the team is paid for keeping it near 0.5. Episodes
+    # are truncated after 7 steps, terminated early when the point leaves [-2, 2].
+    metadata = {"name": "reach_v0"}
+
+    def __init__(self):
+        self.possible_agents = ["a", "b"]
+        self.agents = []
+        self._rng = np.random.default_rng()
+
+    def observation_space(self, agent):
+        return gymnasium.spaces.Box(-np.inf, np.inf, (2,), np.float32)
+
+    def action_space(self, agent):
+        return gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def _obs(self):
+        return {a: np.array([self.x, self.t], np.float32) for a in self.agents}
+
+    def reset(self, seed=None, options=None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.agents, self.t = list(self.possible_agents), 0
+        self.x = float(self._rng.uniform(-1, 1))
+        return self._obs(), {a: {} for a in self.agents}
+
+    def step(self, actions):
+        self.x += 0.3 * sum(float(actions[a][0]) for a in self.agents)
+        self.t += 1
+        reward = -abs(self.x - 0.5)
+        term, trunc = abs(self.x) > 2, self.t >= 7
+        obs = self._obs()
+        out = (obs, dict.fromkeys(self.agents, reward), dict.fromkeys(self.agents, term),
+               dict.fromkeys(self.agents, trunc), {a: {} for a in self.agents})
+        if term or trunc:
+            self.agents = []
+        return out
+
+
+def parallel_env():
+    return Reach()
+"""
+
+
+def test_third_party_parallel_env_by_entry_point(tmp_path, monkeypatch):
+    """Any PettingZoo ParallelEnv with Box spaces trains through ``env="module:callable"`` on
+    the generic adapter: multi-step episodes, terminations and truncations, exact resume."""
+    (tmp_path / "reach_env.py").write_text(THIRD_PARTY_ENV)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    cfg = dataclasses.replace(tiny(4, seed=5), env="reach_env:parallel_env")
+    full_eval = Trainer(cfg, tmp_path / "full").train()
+    rows = read_metrics(tmp_path / "full")
+    assert len(rows) == 4 and math.isfinite(full_eval["mean_return"])
+    assert any(r["charts/episodic_return"] not in ("", "nan") for r in rows)
+    Trainer(cfg, tmp_path / "part").train(max_iterations=2)
+    resumed = Trainer.resume(tmp_path / "part")
+    assert resumed.train() == full_eval
+    assert reproducible(read_metrics(tmp_path / "part")) == reproducible(rows)
+
+
+def test_entry_point_is_the_same_env_as_its_name(tmp_path):
+    named = preset("tuned", env="matrix_game", total_steps=3 * 500, eval_episodes=2, progress=False)
+    entry = dataclasses.replace(named, env="mamujoco_pz.matrix_game_v0:parallel_env")
+    assert Trainer(entry, tmp_path / "entry").train() == Trainer(named, tmp_path / "named").train()
+    assert reproducible(read_metrics(tmp_path / "entry")) == reproducible(
+        read_metrics(tmp_path / "named")
+    )
+
+
+@pytest.mark.parametrize(
+    ("env", "match"),
+    [
+        ("no_such_module_xyz:parallel_env", "cannot import 'no_such_module_xyz'"),
+        ("mamujoco_pz:no_such_env", "has no 'no_such_env'"),
+        ("mamujoco_pz:__version__", "is not callable"),
+        (":parallel_env", "must be 'module:callable'"),
+    ],
+)
+def test_bad_entry_points_name_the_env(env, match):
+    with pytest.raises(ValueError, match=match) as info:
+        Trainer(dataclasses.replace(tiny(1), env=env))
+    assert env in str(info.value)
+
+
 def test_early_stop_checkpoints_between_checkpoint_intervals(tmp_path):
     partial = Trainer(tiny(4, checkpoint_every=10), tmp_path).train(max_iterations=3)
     assert partial == {"iteration": 3, "complete": False}

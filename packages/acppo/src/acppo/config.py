@@ -52,9 +52,15 @@ class TrainConfig:
 
     # -- task ---------------------------------------------------------------------------------
     env: str = "HalfCheetah"
-    """A mamujoco_pz scenario (HalfCheetah, Ant, ManyAgentSwimmer, ...), or ``matrix_game``."""
+    """A mamujoco_pz scenario (HalfCheetah, Ant, ManyAgentSwimmer, ...), ``matrix_game``, or
+    any PettingZoo ParallelEnv whose spaces are 1-D Boxes, as ``module:callable`` (a factory
+    that builds a new env when called without arguments, e.g.
+    ``mamujoco_pz.matrix_game_v0:parallel_env``). Entry points run on the generic vector
+    adapter; ``agent_conf``, ``agent_obsk``, ``max_cycles`` and ``num_threads`` do not apply
+    to them (configure the env in its factory)."""
     agent_conf: str | None = "6x1"
-    """Partition of the robot among agents (e.g. ``6x1``); ignored by the matrix game."""
+    """Partition of the robot among agents (e.g. ``6x1``); ignored by the matrix game and
+    entry points."""
     agent_obsk: int | None = 1
     """Observation depth in the joint graph (None: every agent observes the full state)."""
     max_cycles: int | None = None

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import importlib
 import json
 import math
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -37,13 +39,16 @@ TIMING_KEYS = ("charts/SPS", "time/elapsed")
 
 
 def make_env(cfg: TrainConfig, num_envs: int | None = None, seed_offset: int = 0):
-    """The vector env of the task: the fast path for mamujoco_pz, the adapter otherwise."""
+    """The vector env of the task: the fast path for mamujoco_pz scenarios, the generic
+    ParallelEnv adapter for the matrix game and for ``module:callable`` entry points."""
     import mamujoco_pz
     from mamujoco_pz import matrix_game_v0
 
     n = cfg.num_envs if num_envs is None else num_envs
     if cfg.env == "matrix_game":
         return mamujoco_pz.vectorize(matrix_game_v0.parallel_env, n)
+    if ":" in cfg.env:
+        return mamujoco_pz.vectorize(env_factory(cfg.env), n)
     return mamujoco_pz.vector_env(
         cfg.env,
         cfg.agent_conf,
@@ -52,6 +57,27 @@ def make_env(cfg: TrainConfig, num_envs: int | None = None, seed_offset: int = 0
         num_threads=cfg.num_threads,
         max_cycles=cfg.max_cycles,
     )
+
+
+def env_factory(entry_point: str) -> Callable[[], Any]:
+    """The callable named by ``"module:attribute"`` (e.g. ``"mamujoco_pz.matrix_game_v0:
+    parallel_env"``), which must build a new PettingZoo ``ParallelEnv`` when called without
+    arguments; a ValueError names ``env`` and what is wrong."""
+    module_name, _, attribute = entry_point.partition(":")
+    if not module_name or not attribute:
+        raise ValueError(f"env {entry_point!r} must be 'module:callable' for a ParallelEnv")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        raise ValueError(f"env {entry_point!r}: cannot import {module_name!r} ({err})") from err
+    factory: Any = module
+    for part in attribute.split("."):
+        factory = getattr(factory, part, None)
+        if factory is None:
+            raise ValueError(f"env {entry_point!r}: {module_name!r} has no {attribute!r}")
+    if not callable(factory):
+        raise ValueError(f"env {entry_point!r}: {attribute!r} is not callable")
+    return factory
 
 
 def env_state(env: Any) -> tuple[Any, str | None]:
@@ -68,8 +94,10 @@ def env_state(env: Any) -> tuple[Any, str | None]:
 
 def default_run_dir(cfg: TrainConfig) -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    conf = "" if cfg.env == "matrix_game" else f"-{cfg.agent_conf}".replace("|", "_")
-    return Path("runs") / f"{cfg.env}{conf}__{cfg.algo}__{cfg.seed}__{stamp}"
+    scenario = cfg.env.replace(":", "-")  # an entry point: module-callable
+    named = cfg.env != "matrix_game" and ":" not in cfg.env
+    conf = f"-{cfg.agent_conf}".replace("|", "_") if named else ""
+    return Path("runs") / f"{scenario}{conf}__{cfg.algo}__{cfg.seed}__{stamp}"
 
 
 class Trainer:
