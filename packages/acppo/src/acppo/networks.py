@@ -58,7 +58,8 @@ def frozen_weights() -> Iterator[None]:
     much as the forward pass. Same ops, same values: the outputs are bit-identical to those
     outside the block. Changing weights inside the block is not detected (their version
     counters would not do: fused and foreach optimisers update parameters without bumping
-    them). Blocks nest; the cache is dropped when the outermost one ends.
+    them). Blocks nest; the cache is dropped when the outermost one ends. The block is
+    process-wide: a thread that updates weights while another one collects must not use it.
     """
     global _FROZEN
     outer = _FROZEN
