@@ -17,6 +17,7 @@ import pytest
 
 pytest.importorskip("torch")
 pytest.importorskip("mujoco")
+pytest.importorskip("matplotlib")
 
 BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 
@@ -35,40 +36,81 @@ def wall_clock():
         sys.path.remove(str(BENCHMARKS))
 
 
-def test_table_and_returns_from_summary(wall_clock, tmp_path, capsys):
-    summary = tmp_path / "summary.csv"
+def write_summary(path: Path, rows: list[list[str]]) -> None:
     fields = ["task", "algo", "preset", "overrides", "eval_mean_return"]
-    with summary.open("w", newline="") as f:
+    with path.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
-        writer.writerow(dict(zip(fields, ["Swimmer-2x1", "acppo-ps", "tuned", "", "40"])))
-        writer.writerow(dict(zip(fields, ["Swimmer-2x1", "mappo", "tuned", "", "30"])))
-        # Neither may be joined: another preset, and an override of the grid.
-        writer.writerow(dict(zip(fields, ["Swimmer-2x1", "mappo", "paper", "", "999"])))
-        writer.writerow(
-            dict(zip(fields, ["Swimmer-2x1", "acppo-ps", "tuned", "ppo_epochs=5", "1"]))
-        )
-    out = tmp_path / "wall.csv"
-    rows = wall_clock.main(
-        ["--task", "Swimmer-2x1", "--algos", "acppo-ps", "mappo", "--quick"]
-        + ["--summary", str(summary), "--csv", str(out)]
+        writer.writerows(dict(zip(fields, row)) for row in rows)
+
+
+def table_lines(printed: str) -> list[str]:
+    return [line for line in printed.splitlines() if line.startswith("|")]
+
+
+def test_table_plot_and_redraw(wall_clock, tmp_path, capsys):
+    summary = tmp_path / "summary.csv"
+    write_summary(
+        summary,
+        [
+            ["Swimmer-2x1", "acppo-ps", "tuned", "", "40"],
+            ["Swimmer-2x1", "hatrpo", "tuned", "", "50"],
+            # Neither may be joined: another preset, and an override of the grid.
+            ["Swimmer-2x1", "hatrpo", "paper", "", "999"],
+            ["Swimmer-2x1", "acppo-ps", "tuned", "ppo_epochs=5", "1"],
+            # Hopper has no HATRPO return: no point in the plot.
+            ["Hopper-3x1", "acppo-ps", "tuned", "", "7"],
+        ],
     )
-    assert [r.algo for r in rows] == ["acppo-ps", "mappo"]
-    ref, mappo = rows
+    out, png = tmp_path / "wall.csv", tmp_path / "wall.png"
+    rows = wall_clock.main(
+        ["--tasks", "Swimmer-2x1", "Hopper-3x1", "--algos", "acppo-ps", "hatrpo", "--quick"]
+        + ["--summary", str(summary), "--csv", str(out), "--plot", str(png)]
+    )
+    assert [(r.task, r.algo) for r in rows] == [
+        ("Swimmer-2x1", "acppo-ps"),
+        ("Swimmer-2x1", "hatrpo"),
+        ("Hopper-3x1", "acppo-ps"),
+        ("Hopper-3x1", "hatrpo"),
+    ]
+    ref, hatrpo = rows[:2]
     assert ref.time_vs_reference == 1.0 and ref.return_vs_reference == 1.0
-    assert mappo.eval_return == 30.0 and math.isclose(mappo.return_vs_reference, 0.75)
+    assert hatrpo.eval_return == 50.0 and math.isclose(hatrpo.return_vs_reference, 1.25)
+    assert rows[2].eval_return == 7.0 and rows[3].eval_return == ""
     for r in rows:
         assert r.batch == 100  # --quick: 2 envs x 50 steps
         assert math.isclose(r.env_steps_per_s, r.batch / r.s_per_iteration)
         assert math.isclose(r.minutes_per_1m_steps, 1e6 / r.env_steps_per_s / 60)
-    assert math.isclose(
-        mappo.time_vs_reference, (mappo.s_per_iteration / ref.s_per_iteration)
-    )  # same batch
-    with out.open(newline="") as f:
-        assert [row["algo"] for row in csv.DictReader(f)] == ["acppo-ps", "mappo"]
-    assert "return vs acppo-ps" in capsys.readouterr().out
+    assert math.isclose(hatrpo.time_vs_reference, hatrpo.s_per_iteration / ref.s_per_iteration)
+    # Fig. 3b: ACPPO-PS over HATRPO, one point (Hopper has no HATRPO return).
+    [(task, time_ratio, return_ratio)] = wall_clock.efficiency_points(rows, "hatrpo")
+    assert task == "Swimmer-2x1" and math.isclose(return_ratio, 0.8)
+    assert math.isclose(time_ratio, ref.s_per_iteration / hatrpo.s_per_iteration)
+    assert png.stat().st_size > 0
+    printed = capsys.readouterr().out
+    assert "return vs acppo-ps" in printed
+
+    # The CSV alone redraws the same table and plot, timing nothing.
+    png.unlink()
+    again = wall_clock.main(["--from-csv", "--csv", str(out), "--plot", str(png)])
+    assert again == rows
+    assert png.stat().st_size > 0
+    redrawn = capsys.readouterr().out
+    assert "round" not in redrawn  # nothing timed
+    assert len(table_lines(printed)) == 2 + 4  # header, rule, 4 rows
+    assert table_lines(redrawn) == table_lines(printed)
 
 
-def test_bad_task_names_the_expected_form(wall_clock):
-    with pytest.raises(SystemExit, match="expected <scenario>-<agent_conf>"):
-        wall_clock.main(["--task", "HalfCheetah", "--quick"])
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--tasks", "HalfCheetah"], "expected <scenario>-<agent_conf>"),
+        (["--algos", "mappo", "mappo"], "--algos has duplicates"),
+        (["--from-csv"], "--from-csv needs --csv"),
+        (["--rounds", "0"], "--rounds must be >= 1"),
+    ],
+)
+def test_bad_arguments_name_what_is_wrong(wall_clock, argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        wall_clock.main([*argv, "--quick"])
+    assert message in str(exc.value) + capsys.readouterr().err
