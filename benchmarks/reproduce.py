@@ -697,10 +697,17 @@ def markdown_table(summary: Sequence[Mapping[str, str]]) -> str:
         lines.append(
             f"| {r['task']} | {r['algo']} | {r['preset']} | {r['overrides'] or '-'} "
             f"| {budget_label(int(r['env_steps']))} | {r['seeds']} "
-            f"| {float(r['eval_mean_return']):.2f} ± {float(r['eval_std_return']):.2f} "
+            f"| {_mean_pm_std(r['eval_mean_return'], r['eval_std_return'], int(r['seeds']))} "
             f"| {float(r['wall_clock_s']) / 60:.1f} |"
         )
     return "\n".join(lines)
+
+
+def _mean_pm_std(mean: str | float, std: str | float, seeds: int) -> str:
+    """``"2513.40 ± 484.93"``; one seed has no spread, so just its value."""
+    if seeds < 2:
+        return f"{float(mean):.2f}"
+    return f"{float(mean):.2f} ± {float(std):.2f}"
 
 
 def _variant(row: Mapping[str, str]) -> tuple[str, str, str, str]:

@@ -210,6 +210,14 @@ def test_wall_clock_sums_the_sittings(reproduce):
     assert math.isclose(reproduce.wall_clock([]), 0.0)
 
 
+def test_table_gives_one_seed_no_spread(reproduce):
+    row = {"task": "t", "algo": "mappo", "preset": "tuned", "overrides": "", "env_steps": "1000"}
+    row |= {"eval_mean_return": "12.5", "eval_std_return": "0.0", "wall_clock_s": "60"}
+    assert "| 12.50 | 1.0 |" in reproduce.markdown_table([{**row, "seeds": "1"}])
+    two = reproduce.markdown_table([{**row, "seeds": "2", "eval_std_return": "3.25"}])
+    assert "| 12.50 ± 3.25 | 1.0 |" in two
+
+
 def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
     """A run directory made with another config is a failure to report, not a run to resume;
     no Ray is needed to find that out."""
