@@ -36,8 +36,8 @@ root: ``summary.csv`` (per task x algorithm x preset x overrides x budget: the m
 of the final evaluation's mean return, its std over seeds, the seed count, the env steps and the
 training wall-clock from ``metrics.csv``'s ``time/elapsed``, summed over the sittings of a
 resumed run), ``curves.csv`` (mean and std over seeds of ``charts/recent_return`` at every
-``global_step`` that all seeds logged with a finite value) and one ``<task>.png`` per task.
-The plots and the printed Markdown table are made from the two CSVs only, so ``--from-csv``
+``global_step`` that all seeds logged with a finite value), one ``<task>.png`` per task and,
+with several tasks, ``overview.png`` (one panel per task, one colour per algorithm). The plots and the printed Markdown table are made from the two CSVs only, so ``--from-csv``
 redraws them from committed CSVs without the run directories. Stds are population stds
 (``ddof=0``, as the trainer's ``eval.json``).
 """
@@ -672,8 +672,8 @@ def summarize(root: str | os.PathLike, log=print) -> list[Path]:
 
 
 def from_csv(root: str | os.PathLike, log=print) -> list[Path]:
-    """The Markdown table and one ``<task>.png`` per task from ``summary.csv`` and
-    ``curves.csv`` alone."""
+    """The Markdown table, one ``<task>.png`` per task and, with several tasks,
+    ``overview.png`` (all of them side by side) from ``summary.csv`` and ``curves.csv`` alone."""
     root = Path(root)
     for name in (SUMMARY_FILE, CURVES_FILE):
         if not (root / name).exists():
@@ -681,8 +681,11 @@ def from_csv(root: str | os.PathLike, log=print) -> list[Path]:
     summary, curves = _read_rows(root / SUMMARY_FILE), _read_rows(root / CURVES_FILE)
     log(markdown_table(summary))
     written = []
-    for task in dict.fromkeys(r["task"] for r in summary):
+    tasks = list(dict.fromkeys(r["task"] for r in summary))
+    for task in tasks:
         written.append(plot_task(root, task, [r for r in summary if r["task"] == task], curves))
+    if len(tasks) > 1:
+        written.append(plot_overview(root, summary, curves))
     for path in written:
         log(f"wrote {path}")
     return written
@@ -723,12 +726,76 @@ def plot_task(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.set_title(_draw_task(ax, task, summary, curves), fontsize="medium")
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    out = root / f"{_safe(task)}.png"
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+def plot_overview(
+    root: Path, summary: Sequence[Mapping[str, str]], curves: Sequence[Mapping[str, str]]
+) -> Path:
+    """``<root>/overview.png``: every task's curves side by side, one panel per task, each
+    algorithm in the same colour on every panel, one legend for all."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = list(dict.fromkeys(r["task"] for r in summary))
+    cols = min(2, len(tasks))
+    rows = math.ceil(len(tasks) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 4.2 * rows), squeeze=False)
+    handles: dict[str, Any] = {}
+    for ax, task in zip(axes.flat, tasks):
+        mine = [r for r in summary if r["task"] == task]
+        _draw_task(ax, task, mine, curves)
+        counts = sorted({int(r["seeds"]) for r in mine})
+        seeds = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+        ax.set_title(f"{task} ({seeds} seed{'s' if counts[-1] > 1 else ''} per curve)", fontsize=10)
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    for ax in axes.flat[len(tasks) :]:
+        ax.set_visible(False)
+    budgets = ", ".join(budget_label(b) for b in sorted({int(r["total_steps"]) for r in summary}))
+    presets = " / ".join(dict.fromkeys(r["preset"] for r in summary))
+    fig.suptitle(f"{budgets} env steps, {presets} presets; mean ± std over seeds", fontsize=11)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=min(len(handles), 7))
+    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    out = root / "overview.png"
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def _style(algo: str, preset: str) -> dict[str, Any]:
+    """The same colour for an algorithm on every plot; variants of another preset dashed."""
+    import matplotlib
+
+    from acppo.registry import ALGORITHMS
+
+    algos = list(ALGORITHMS)
+    colours = matplotlib.colormaps["tab10"].colors
+    colour = colours[algos.index(algo) % len(colours)] if algo in algos else "black"
+    return {"color": colour, "linestyle": "-" if preset == "tuned" else "--"}
+
+
+def _draw_task(
+    ax, task: str, summary: Sequence[Mapping[str, str]], curves: Sequence[Mapping[str, str]]
+) -> str:
+    """Draw one task's variants on ``ax``; returns the title that describes them."""
     presets = list(dict.fromkeys(r["preset"] for r in summary))
     budgets = sorted({int(r["total_steps"]) for r in summary})
     seeds = sorted({int(r["seeds"]) for r in summary})
     # Overrides that every line has go into the title, the others into the labels.
     shared = set.intersection(*(set(r["overrides"].split()) for r in summary))
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    # Variants of one algorithm that differ in overrides (ppo_epochs=5, 10, ...) need their
+    # own colours; otherwise an algorithm keeps its colour across plots.
+    by_algo = len({r["algo"] for r in summary}) == len(summary)
     for row in summary:
         variant = _variant(row)
         points = [c for c in curves if c["task"] == task and _variant(c) == variant]
@@ -737,15 +804,15 @@ def plot_task(
         x = [int(c["global_step"]) for c in points]
         mean = [float(c["mean_return"]) for c in points]
         std = [float(c["std_return"]) for c in points]
-        label = row["algo"]
-        if len(presets) > 1:
-            label += f" ({row['preset']})"
+        # Labels name presets other than tuned, so one label means one variant on every plot.
+        label = row["algo"] if row["preset"] == "tuned" else f"{row['algo']} ({row['preset']})"
         own = [o for o in row["overrides"].split() if o not in shared]
         if own:
             label += " " + " ".join(own)
         if len(budgets) > 1:
             label += f" {budget_label(int(row['total_steps']))}"
-        (line,) = ax.plot(x, mean, label=label, marker="o" if len(x) < 2 else None)
+        style = _style(row["algo"], row["preset"]) if by_algo or not own else {}
+        (line,) = ax.plot(x, mean, label=label, marker="o" if len(x) < 2 else None, **style)
         ax.fill_between(
             x,
             [m - s for m, s in zip(mean, std)],
@@ -759,16 +826,10 @@ def plot_task(
     title = f"{task}: {budget} env steps, {' / '.join(presets)} preset (mean ± std over {over})"
     if shared:
         title += "\n" + " ".join(o for o in summary[0]["overrides"].split() if o in shared)
-    ax.set_title(title, fontsize="medium")
     ax.set_xlabel("env steps")
     ax.set_ylabel("episodic return (last 20 episodes)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
-    fig.tight_layout()
-    out = root / f"{_safe(task)}.png"
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return title
 
 
 # --------------------------------------------------------------------------------------------

@@ -218,6 +218,29 @@ def test_table_gives_one_seed_no_spread(reproduce):
     assert "| 12.50 ± 3.25 | 1.0 |" in two
 
 
+def test_several_tasks_get_an_overview_with_one_colour_per_algorithm(reproduce, tmp_path):
+    base = {"preset": "tuned", "overrides": "", "total_steps": "1000", "env_steps": "1000"}
+    base |= {"seeds": "2", "seed_list": "1 2", "eval_std_return": "1", "wall_clock_s": "1"}
+    base |= {"wall_clock_std_s": "0"}
+    summary, curves = [], []
+    for task in ("A-1x1", "B-1x1"):
+        for algo in ("mappo", "happo"):
+            summary.append({**base, "task": task, "algo": algo, "eval_mean_return": "1"})
+            for step in (500, 1000):
+                curves.append(
+                    {"task": task, "algo": algo, "preset": "tuned", "overrides": "", "seeds": "2"}
+                    | {"total_steps": "1000", "global_step": str(step)}
+                    | {"mean_return": "1", "std_return": "0.5"}
+                )
+    reproduce.write_csv(tmp_path / "summary.csv", reproduce.SUMMARY_COLUMNS, summary)
+    reproduce.write_csv(tmp_path / "curves.csv", reproduce.CURVE_COLUMNS, curves)
+    written = reproduce.from_csv(tmp_path, log=lambda _: None)
+    assert [p.name for p in written] == ["A-1x1.png", "B-1x1.png", "overview.png"]
+    assert (tmp_path / "overview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert reproduce._style("mappo", "tuned") != reproduce._style("happo", "tuned")
+    assert reproduce._style("mappo", "paper")["linestyle"] == "--"
+
+
 def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
     """A run directory made with another config is a failure to report, not a run to resume;
     no Ray is needed to find that out."""
