@@ -18,7 +18,8 @@ left of 1 are faster, points above 1 reach more.
         --tasks HalfCheetah-6x1 Walker2d-2x3 --summary docs/results/mujoco/summary.csv \\
         --csv docs/results/wall_clock.csv --plot docs/results/wall_clock.png
     ... --algos acppo-ps hatrpo        # only these (the first is the reference)
-    ... --from-csv                     # only redraw the plot and table from --csv
+    ... --from-csv                     # only redraw the plot and table from --csv (with
+                                       # --summary: the returns joined afresh from it)
     ... --quick                        # smoke run: 2 rounds of small iterations
 
 Timings are printed, never asserted. The 1-minute load average is printed at the start and the
@@ -129,6 +130,16 @@ def task_rows(task: str, timed: dict, preset_name: str, returns: dict[str, float
     return rows
 
 
+def join_returns(rows: list[Row], summary: Path) -> list[Row]:
+    """``rows`` with their returns (and ratios) taken afresh from ``summary``."""
+    out = []
+    for task in dict.fromkeys(r.task for r in rows):
+        mine = [r for r in rows if r.task == task]
+        timed = {r.algo: (r.s_per_iteration, r.batch) for r in mine}
+        out += task_rows(task, timed, mine[0].preset, final_returns(summary, task, mine[0].preset))
+    return out
+
+
 def print_rows(rows: list[Row]) -> None:
     ref = rows[0].algo
     with_returns = any(r.eval_return != "" for r in rows)
@@ -233,7 +244,9 @@ def main(argv: list[str] | None = None) -> list[Row]:
     parser.add_argument("--summary", type=Path, default=None, help="a sweep's summary.csv")
     parser.add_argument("--csv", type=Path, default=None, help="also write the table as CSV")
     parser.add_argument("--plot", type=Path, default=None, help="write the Fig. 3b plot (PNG)")
-    parser.add_argument("--from-csv", action="store_true", help="only redraw from --csv")
+    parser.add_argument(
+        "--from-csv", action="store_true", help="only redraw from --csv (times nothing)"
+    )
     parser.add_argument("--quick", action="store_true", help="smoke run (figures not comparable)")
     args = parser.parse_args(argv)
     if args.rounds < 1:
@@ -242,6 +255,8 @@ def main(argv: list[str] | None = None) -> list[Row]:
         if args.csv is None or not args.csv.is_file():
             parser.error(f"--from-csv needs --csv pointing to an existing file, got {args.csv}")
         rows = read_rows(args.csv)
+        if args.summary:  # returns of a later summary beside the timings measured before
+            rows = join_returns(rows, args.summary)
     else:
         if len(set(args.algos)) != len(args.algos):
             parser.error(f"--algos has duplicates: {args.algos}")

@@ -100,6 +100,19 @@ def test_table_plot_and_redraw(wall_clock, tmp_path, capsys):
     assert len(table_lines(printed)) == 2 + 4  # header, rule, 4 rows
     assert table_lines(redrawn) == table_lines(printed)
 
+    # A later summary's returns join the timings measured before.
+    write_summary(
+        summary,
+        [
+            ["Swimmer-2x1", "acppo-ps", "tuned", "", "60"],
+            ["Swimmer-2x1", "hatrpo", "tuned", "", "50"],
+        ],
+    )
+    later = wall_clock.main(["--from-csv", "--csv", str(out), "--summary", str(summary)])
+    assert [r.s_per_iteration for r in later] == [r.s_per_iteration for r in rows]
+    assert [r.eval_return for r in later] == [60.0, 50.0, "", ""]
+    assert math.isclose(later[1].return_vs_reference, 50 / 60)
+
 
 @pytest.mark.parametrize(
     ("argv", "message"),
