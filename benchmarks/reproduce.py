@@ -822,7 +822,7 @@ def _draw_task(
             linewidth=0,
         )
     budget = ", ".join(budget_label(b) for b in budgets)
-    over = f"{seeds[0]} seeds" if len(seeds) == 1 else "seeds"
+    over = f"{seeds[0]} seed{'s' if seeds[0] > 1 else ''}" if len(seeds) == 1 else "seeds"
     title = f"{task}: {budget} env steps, {' / '.join(presets)} preset (mean ± std over {over})"
     if shared:
         title += "\n" + " ".join(o for o in summary[0]["overrides"].split() if o in shared)
