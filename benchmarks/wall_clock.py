@@ -225,11 +225,7 @@ def plot(rows: list[Row], versus: str, path: Path) -> None:
     ax.set_ylabel(f"final eval return, {ref} / {versus}")
     ax.set_title(f"{ref} relative to {versus} ({rows[0].preset} presets)", fontsize=9)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    print(f"wrote {path}")
+    update_scaling.save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> list[Row]:
