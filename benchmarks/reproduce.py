@@ -90,7 +90,7 @@ CURVE_COLUMNS = (
     "seeds",
 )
 # Fields that change no result: not compared between a run directory's config and the grid's.
-IGNORED_FIELDS = ("checkpoint_every", "progress", "run_dir")
+IGNORED_FIELDS = ("checkpoint_every", "progress", "run_dir", "worker_timeout_s")
 
 
 # --------------------------------------------------------------------------------------------

@@ -215,6 +215,54 @@ def test_killed_worker_is_replaced_and_run_equals_unfailed(reference_run, tmp_pa
         assert torch.equal(trainer.model.state_dict()[key], value), key
 
 
+def test_hung_worker_is_replaced_after_the_timeout_and_run_equals_unfailed(reference_run, tmp_path):
+    # SIGSTOP freezes worker 1 without closing its sockets: Ray sees nothing wrong and, without
+    # worker_timeout_s, the learner would wait for its batch forever.
+    ref_trainer, ref_dir, ref_eval = reference_run
+    trainer = Trainer(tiny(ITERATIONS, worker_timeout_s=3.0), tmp_path)
+    seen: dict = {}
+
+    def stop_worker_1() -> None:
+        deadline = time.monotonic() + 300
+        while not (trainer.rollouts is not None and trainer.iteration >= 1):
+            if time.monotonic() > deadline:
+                return
+            time.sleep(0.005)
+        rollouts = trainer.rollouts
+        seen["rollouts"] = rollouts
+        pid = ray.get(rollouts.actors[1].pid.remote())
+        os.kill(pid, signal.SIGSTOP)
+        seen["pid"], seen["at"] = pid, trainer.iteration
+        # Without the timeout the run would wait forever: wake the worker up, so that this
+        # test fails (no warning, no replacement) instead of hanging.
+        if not finished.wait(120):
+            seen["woken"] = True
+            os.kill(pid, signal.SIGCONT)
+
+    finished = threading.Event()
+    stopper = threading.Thread(target=stop_worker_1, daemon=True)
+    stopper.start()
+    try:
+        with pytest.warns(RuntimeWarning, match=r"rollout worker 1 hangs .*worker_timeout_s=3"):
+            result = trainer.train()
+    finally:
+        finished.set()
+        stopper.join(10)
+        if "pid" in seen:  # never leave a stopped process behind
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(seen["pid"], signal.SIGKILL)
+    assert "pid" in seen, "the stopper never saw the run start"
+    assert "woken" not in seen, "the learner waited for the stopped worker"
+    assert seen["at"] < ITERATIONS and seen["rollouts"].replacements >= 1
+
+    rows = read_metrics(tmp_path)
+    assert [int(r["iteration"]) for r in rows] == list(range(1, ITERATIONS + 1))
+    assert reproducible(rows) == reproducible(read_metrics(ref_dir))
+    assert result == ref_eval
+    for key, value in ref_trainer.model.state_dict().items():
+        assert torch.equal(trainer.model.state_dict()[key], value), key
+
+
 def test_resume_with_workers_equals_uninterrupted_run(reference_run, tmp_path):
     _, ref_dir, ref_eval = reference_run
     partial = Trainer(tiny(ITERATIONS), tmp_path).train(max_iterations=2)

@@ -505,6 +505,8 @@ def test_script_rejects_bad_values(tmp_path, args, field):
         ({"num_envs": 0}, "num_envs"),
         ({"rollout_length": 0}, "rollout_length"),
         ({"update_threads": 0}, "update_threads"),
+        ({"worker_timeout_s": 0.0}, "worker_timeout_s"),
+        ({"worker_timeout_s": math.inf}, "worker_timeout_s"),
     ],
 )
 def test_invalid_config_raises_naming_the_field(overrides, field):
@@ -536,6 +538,7 @@ def test_valid_configs_pass():
         assert cfg.validate() is cfg
     # Boundaries that are allowed: gamma 1, one batch of budget, one sample per mini-batch.
     preset("paper", gamma=1.0, total_steps=4000, num_minibatches=4000).validate()
+    preset("paper", worker_timeout_s=None).validate()  # wait for workers indefinitely
 
 
 def test_paper_preset_values():

@@ -104,6 +104,11 @@ class TrainConfig:
     ray_address: str | None = None
     """Ray cluster to join with ``workers > 1`` (e.g. ``auto`` or ``host:6379``); None starts a
     local Ray instance."""
+    worker_timeout_s: float | None = 600.0
+    """Seconds the learner waits for a worker's batch (``workers > 1``) before it treats the
+    worker as hung: the worker is killed and replaced, as a dead one is, and the run's result is
+    unchanged. None waits indefinitely. The default is far above any iteration of the shipped
+    tasks (a few seconds) and still ends a silent stall of a cluster run."""
 
     # -- outputs ------------------------------------------------------------------------------
     run_dir: str | None = None
@@ -146,6 +151,8 @@ class TrainConfig:
         if self.eval_episodes < 0:
             raise ValueError(f"eval_episodes must be >= 0, got {self.eval_episodes!r}")
         check_positive_floats(self, ("max_grad_norm",))
+        if self.worker_timeout_s is not None:
+            check_positive_floats(self, ("worker_timeout_s",))
         check_unit_interval(self, ("gamma",))
         if not self.hidden_sizes or any(h < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes must be positive ints, got {self.hidden_sizes!r}")

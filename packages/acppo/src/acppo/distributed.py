@@ -32,8 +32,10 @@ Fault tolerance
     back with the previous batch). A worker that dies (its process killed, its node lost) is
     replaced by a new actor restored to that state, which collects the same share again with the
     same weights: the batch is bit-identical to the one the dead worker would have returned, so a
-    run with a failure equals the unfailed run. :meth:`RayRollouts.get_state` (the per-worker
-    states) is what the trainer checkpoints; ``Trainer.resume`` passes it back.
+    run with a failure equals the unfailed run. A worker that sends no batch within
+    ``cfg.worker_timeout_s`` (it hangs: a stopped process, a stuck node) is killed and replaced
+    the same way. :meth:`RayRollouts.get_state` (the per-worker states) is what the trainer
+    checkpoints; ``Trainer.resume`` passes it back.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ import dataclasses
 import os
 import socket
 import threading
+import time
 import warnings
 from typing import Any
 
@@ -61,6 +64,10 @@ for minutes against a dead address)."""
 
 INIT_TIMEOUT_S = 120.0
 """Upper bound on ``ray.init`` itself (a local instance takes ~10 s on 2 busy cores)."""
+
+START_TIMEOUT_S = 300.0
+"""Upper bound on the start of a replacement worker (the lost worker's CPU to be released, a
+process to start, its env to be built); ``cfg.worker_timeout_s`` counts from its end."""
 
 MAX_REPLACEMENTS = 3
 """Replacements of one worker within one iteration before the run gives up."""
@@ -266,6 +273,15 @@ def batch_bytes(batch: Batch) -> int:
 # -- the learner side --------------------------------------------------------------------------
 
 
+def _deadline(timeout: float | None) -> float | None:
+    return None if timeout is None else time.monotonic() + timeout
+
+
+def _remaining(deadline: float | None) -> float | None:
+    """Seconds left until ``deadline`` for ``ray.get`` (None: wait indefinitely)."""
+    return None if deadline is None else max(0.0, deadline - time.monotonic())
+
+
 class RayRollouts:
     """``cfg.workers`` Ray actors collecting one iteration's batch together (see the module
     docstring). ``trainer`` is the learner's :class:`~acppo.trainer.Trainer` (its config and
@@ -304,6 +320,8 @@ class RayRollouts:
             self._actors = [self._start(w) for w in range(self.num_workers)]
             if state is None:  # the initial resume states (a replacement needs them)
                 self._states = self._ray.get([a.get_state.remote() for a in self._actors])
+            else:  # up before the first collect, which worker_timeout_s bounds
+                self._ray.get([a.pid.remote() for a in self._actors])
         except BaseException:
             self.close()
             raise
@@ -333,24 +351,34 @@ class RayRollouts:
         worker is replaced from its last resume state and its share collected again."""
         ray = self._ray
         lost = (ray.exceptions.RayActorError, ray.exceptions.ObjectLostError)
+        timeout = self.cfg.worker_timeout_s
         weights = ray.put(model.state_dict())
         pending = [a.collect.remote(weights) for a in self._actors]
+        # Every request has its own deadline, counted from when it was sent.
+        deadlines = [_deadline(timeout)] * self.num_workers
         results = []
         for w in range(self.num_workers):
             attempts = 0
             while True:
                 try:
-                    results.append(ray.get(pending[w]))
+                    results.append(ray.get(pending[w], timeout=_remaining(deadlines[w])))
                     break
-                except lost as err:
+                except (*lost, ray.exceptions.GetTimeoutError) as err:
+                    hung = isinstance(err, ray.exceptions.GetTimeoutError)
+                    if hung:
+                        err = TimeoutError(
+                            f"no batch within worker_timeout_s={timeout:g} s; set it higher "
+                            "(or None) if a collect can legitimately take longer"
+                        )
                     if getattr(err, "actor_init_failed", False) or attempts >= MAX_REPLACEMENTS:
                         raise RuntimeError(
                             f"rollout worker {w} failed {attempts + 1} time(s) this iteration; "
                             f"last error: {err}"
                         ) from err
                     attempts += 1
-                    self._replace(w, err)
+                    self._replace(w, err, hung=hung)
                     pending[w] = self._actors[w].collect.remote(weights)
+                    deadlines[w] = _deadline(timeout)
         del weights
         buffers = dict(model.named_buffers())
         for _, _, changes, _ in results:
@@ -360,18 +388,29 @@ class RayRollouts:
         finished = [ret for r in results for ret in r[1]]
         return merge_batches([r[0] for r in results]), finished
 
-    def _replace(self, w: int, err: BaseException) -> None:
+    def _replace(self, w: int, err: BaseException, hung: bool = False) -> None:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        what = "hangs" if hung else "died"
         warnings.warn(
-            f"rollout worker {w} died ({type(err).__name__}: {first}); replacing it and "
+            f"rollout worker {w} {what} ({type(err).__name__}: {first}); replacing it and "
             "collecting its share of this iteration again",
             RuntimeWarning,
             stacklevel=3,
         )
-        with contextlib.suppress(Exception):  # it is most likely gone already
+        with contextlib.suppress(Exception):  # it is most likely gone already (or hangs)
             self._ray.kill(self._actors[w])
         self._actors[w] = self._start(w)
         self.replacements += 1
+        # Up before its collect is sent, so that worker_timeout_s bounds the collect alone.
+        try:
+            self._ray.get(self._actors[w].pid.remote(), timeout=START_TIMEOUT_S)
+        except self._ray.exceptions.GetTimeoutError as err:
+            raise RuntimeError(
+                f"the replacement of rollout worker {w} did not start within "
+                f"{START_TIMEOUT_S:g} s (is a CPU free on the cluster?)"
+            ) from err
+        except self._ray.exceptions.RayActorError:
+            pass  # its constructor failed: the collect reports it (actor_init_failed)
 
     def get_state(self) -> dict:
         """The per-worker resume states at the start of the next iteration (checkpointed)."""
