@@ -178,12 +178,12 @@ def test_worker_state_round_trip_of_the_generic_adapter(monkeypatch):
 # 2. a worker killed mid-run
 
 
-def test_killed_worker_is_replaced_and_run_equals_unfailed(reference_run, tmp_path):
-    ref_trainer, ref_dir, ref_eval = reference_run
-    trainer = Trainer(tiny(ITERATIONS), tmp_path)
-    seen: dict = {}
+def signal_worker_1(trainer: Trainer, sig: int, seen: dict, then=None) -> threading.Thread:
+    """A thread that sends ``sig`` to worker 1's process once the run is in its second
+    iteration, records ``rollouts``, ``pid`` and ``at`` (the iteration) in ``seen`` and then
+    calls ``then(pid)``."""
 
-    def kill_worker_1() -> None:
+    def run() -> None:
         deadline = time.monotonic() + 300
         while not (trainer.rollouts is not None and trainer.iteration >= 1):
             if time.monotonic() > deadline:
@@ -192,56 +192,58 @@ def test_killed_worker_is_replaced_and_run_equals_unfailed(reference_run, tmp_pa
         rollouts = trainer.rollouts
         seen["rollouts"] = rollouts
         pid = ray.get(rollouts.actors[1].pid.remote())
-        os.kill(pid, signal.SIGKILL)
+        os.kill(pid, sig)
         seen["pid"], seen["at"] = pid, trainer.iteration
+        if then is not None:
+            then(pid)
 
-    killer = threading.Thread(target=kill_worker_1, daemon=True)
-    killer.start()
-    with pytest.warns(RuntimeWarning, match="rollout worker 1 died"):
-        result = trainer.train()
-    killer.join(10)
-    assert "pid" in seen, "the killer never saw the run start"
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def assert_equals_reference(trainer, run_dir, result, reference_run, seen) -> None:
+    """Worker 1 was replaced mid-run, and nothing was lost or changed: every metric, the
+    evaluation and every weight equal the unfailed run's."""
+    ref_trainer, ref_dir, ref_eval = reference_run
+    assert "pid" in seen, "the signal was never sent: the run was not seen starting"
     assert seen["at"] < ITERATIONS and seen["rollouts"].replacements >= 1
-
-    rows = read_metrics(tmp_path)
+    rows = read_metrics(run_dir)
     assert [int(r["iteration"]) for r in rows] == list(range(1, ITERATIONS + 1))
     for row in rows:
         for key, value in row.items():
             assert key in MAY_BE_NAN or math.isfinite(float(value)), key
-    # Nothing lost, nothing different: the failed run equals the unfailed one.
     assert reproducible(rows) == reproducible(read_metrics(ref_dir))
     assert result == ref_eval
     for key, value in ref_trainer.model.state_dict().items():
         assert torch.equal(trainer.model.state_dict()[key], value), key
 
 
+def test_killed_worker_is_replaced_and_run_equals_unfailed(reference_run, tmp_path):
+    trainer = Trainer(tiny(ITERATIONS), tmp_path)
+    seen: dict = {}
+    killer = signal_worker_1(trainer, signal.SIGKILL, seen)
+    with pytest.warns(RuntimeWarning, match="rollout worker 1 died"):
+        result = trainer.train()
+    killer.join(10)
+    assert_equals_reference(trainer, tmp_path, result, reference_run, seen)
+
+
 def test_hung_worker_is_replaced_after_the_timeout_and_run_equals_unfailed(reference_run, tmp_path):
     # SIGSTOP freezes worker 1 without closing its sockets: Ray sees nothing wrong and, without
     # worker_timeout_s, the learner would wait for its batch forever.
-    ref_trainer, ref_dir, ref_eval = reference_run
     trainer = Trainer(tiny(ITERATIONS, worker_timeout_s=3.0), tmp_path)
     seen: dict = {}
+    finished = threading.Event()
 
-    def stop_worker_1() -> None:
-        deadline = time.monotonic() + 300
-        while not (trainer.rollouts is not None and trainer.iteration >= 1):
-            if time.monotonic() > deadline:
-                return
-            time.sleep(0.005)
-        rollouts = trainer.rollouts
-        seen["rollouts"] = rollouts
-        pid = ray.get(rollouts.actors[1].pid.remote())
-        os.kill(pid, signal.SIGSTOP)
-        seen["pid"], seen["at"] = pid, trainer.iteration
-        # Without the timeout the run would wait forever: wake the worker up, so that this
-        # test fails (no warning, no replacement) instead of hanging.
+    def wake_if_still_waiting(pid: int) -> None:
+        # Without the timeout, wake the worker up, so that this test fails (no warning, no
+        # replacement) instead of hanging.
         if not finished.wait(120):
             seen["woken"] = True
             os.kill(pid, signal.SIGCONT)
 
-    finished = threading.Event()
-    stopper = threading.Thread(target=stop_worker_1, daemon=True)
-    stopper.start()
+    stopper = signal_worker_1(trainer, signal.SIGSTOP, seen, then=wake_if_still_waiting)
     try:
         with pytest.warns(RuntimeWarning, match=r"rollout worker 1 hangs .*worker_timeout_s=3"):
             result = trainer.train()
@@ -251,16 +253,8 @@ def test_hung_worker_is_replaced_after_the_timeout_and_run_equals_unfailed(refer
         if "pid" in seen:  # never leave a stopped process behind
             with contextlib.suppress(ProcessLookupError):
                 os.kill(seen["pid"], signal.SIGKILL)
-    assert "pid" in seen, "the stopper never saw the run start"
     assert "woken" not in seen, "the learner waited for the stopped worker"
-    assert seen["at"] < ITERATIONS and seen["rollouts"].replacements >= 1
-
-    rows = read_metrics(tmp_path)
-    assert [int(r["iteration"]) for r in rows] == list(range(1, ITERATIONS + 1))
-    assert reproducible(rows) == reproducible(read_metrics(ref_dir))
-    assert result == ref_eval
-    for key, value in ref_trainer.model.state_dict().items():
-        assert torch.equal(trainer.model.state_dict()[key], value), key
+    assert_equals_reference(trainer, tmp_path, result, reference_run, seen)
 
 
 def test_resume_with_workers_equals_uninterrupted_run(reference_run, tmp_path):
