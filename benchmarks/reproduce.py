@@ -11,9 +11,9 @@ tasks, then CSV tables and plots of the finished runs.
 
 Experiments (:data:`EXPERIMENTS`, data, not code): ``matrix`` (the continuous matrix game,
 ACPPO-PS/-D, MAPPO, HAPPO, 5 seeds, 200k steps), ``mujoco`` (ACPPO-PS/-D, MAPPO, HAPPO, IPPO on
-HalfCheetah 6x1, Walker2d 2x3, Ant 4x2 and ManyAgentSwimmer 10x2, 3 seeds, 1M steps; HATRPO and
-MADDPG on HalfCheetah 6x1 and Walker2d 2x3; one ACPPO-PS run per task with the ``paper``
-preset), ``epochs`` (ACPPO-PS on HalfCheetah 6x1 with 5 to 80 policy epochs) and ``tiny`` (a
+HalfCheetah 6x1, Walker2d 2x3, Ant 4x2 and ManyAgentSwimmer 10x2, 3 seeds, 1M steps; HATRPO on
+all four and MADDPG on HalfCheetah 6x1 and Walker2d 2x3, also 3 seeds; one ACPPO-PS run per task
+with the ``paper`` preset), ``epochs`` (ACPPO-PS on HalfCheetah 6x1 with 5 to 80 policy epochs) and ``tiny`` (a
 few seconds, for the tests). Everything else uses the ``tuned`` preset.
 
 Runs. Each run has its own directory under ``--root`` (default ``runs/reproduce/<experiment>``),
@@ -90,6 +90,9 @@ CURVE_COLUMNS = (
     "seeds",
 )
 # Fields that change no result: not compared between a run directory's config and the grid's.
+PRESETS = ("tuned", "paper")
+"""The presets a grid can use (``acppo.config.preset``)."""
+
 IGNORED_FIELDS = ("checkpoint_every", "progress", "run_dir", "worker_timeout_s")
 
 
@@ -132,6 +135,9 @@ EXPERIMENTS: dict[str, Experiment] = {
         (
             Grid(MUJOCO, ("acppo-ps", "acppo-d", "mappo", "happo", "ippo"), (1, 2, 3), 1_000_000),
             Grid(MUJOCO[:2], ("hatrpo", "maddpg"), (1, 2, 3), 1_000_000),
+            # HATRPO on the other two tasks too: experiment 4 (Fig. 3b) compares ACPPO-PS with it
+            # on every task of this experiment.
+            Grid(MUJOCO[2:], ("hatrpo",), (1, 2, 3), 1_000_000),
             # The paper's own hyper-parameters (Tables 1-2), one run per task for reference.
             Grid(MUJOCO, ("acppo-ps",), (1,), 1_000_000, preset="paper"),
         ),
@@ -233,12 +239,15 @@ def expand(
     seeds: Sequence[int] | None = None,
     only_algos: Sequence[str] | None = None,
     only_tasks: Sequence[str] | None = None,
+    only_presets: Sequence[str] | None = None,
 ) -> list[Run]:
     """The runs of an experiment, in grid order, with the command line's replacements."""
     if experiment not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {experiment!r}; available: {sorted(EXPERIMENTS)}")
     runs: list[Run] = []
     for grid in EXPERIMENTS[experiment].grids:
+        if only_presets and grid.preset not in only_presets:
+            continue
         overrides = tuple(sorted(grid.overrides.items()))
         for task in grid.tasks:
             if only_tasks and task not in only_tasks:
@@ -874,6 +883,15 @@ def parser() -> argparse.ArgumentParser:
         help="only these tasks (e.g. HalfCheetah-6x1)",
     )
     p.add_argument(
+        "--only-presets",
+        nargs="+",
+        default=None,
+        choices=PRESETS,
+        metavar="PRESET",
+        help=f"only the grids of these presets ({', '.join(PRESETS)}); with --seeds, "
+        "'--only-presets tuned' keeps the one-seed paper grid out",
+    )
+    p.add_argument(
         "--num-cpus", type=float, default=1.0, help="CPUs reserved per run (Ray task), default 1"
     )
     p.add_argument(
@@ -921,6 +939,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         seeds=args.seeds,
         only_algos=args.only_algos,
         only_tasks=args.only_tasks,
+        only_presets=args.only_presets,
     )
     if not runs:
         print("error: no run matches the filters", file=sys.stderr)

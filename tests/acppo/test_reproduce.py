@@ -79,9 +79,9 @@ def snapshot(directories: list[Path]) -> dict[str, tuple[int, bytes]]:
 def test_grids_are_the_issues(reproduce):
     """The experiments' sizes, the run names, and the configs the runner builds."""
     count = {name: len(reproduce.expand(name)) for name in reproduce.EXPERIMENTS}
-    # matrix: 4 algos x 5 seeds; mujoco: 4 tasks x 5 algos x 3 seeds + 2 x 2 x 3 + 4 paper runs;
-    # epochs: 5 values x 3 seeds; tiny: 2 x 2.
-    assert count == {"matrix": 20, "mujoco": 76, "epochs": 15, "tiny": 4}
+    # matrix: 4 algos x 5 seeds; mujoco: 4 tasks x 5 algos x 3 seeds, HATRPO on 4 tasks and
+    # MADDPG on 2 (3 seeds each) and 4 paper runs; epochs: 5 values x 3 seeds; tiny: 2 x 2.
+    assert count == {"matrix": 20, "mujoco": 82, "epochs": 15, "tiny": 4}
     runs = reproduce.expand("epochs", total_steps=20_000, seeds=[7])
     assert [r.name for r in runs][:2] == [
         "HalfCheetah-6x1__acppo-ps__tuned__ppo_epochs=5__20k__s7",
@@ -100,6 +100,13 @@ def test_grids_are_the_issues(reproduce):
     assert {r.algo for r in paper} == {"acppo-ps"} and len(paper) == 4
     only = reproduce.expand("mujoco", only_algos=["maddpg"])
     assert {r.task for r in only} == {"HalfCheetah-6x1", "Walker2d-2x3"}
+    hatrpo = reproduce.expand("mujoco", only_algos=["hatrpo"])
+    assert len(hatrpo) == 12 and {r.task for r in hatrpo} == set(reproduce.MUJOCO)
+    # --seeds replaces every grid's seeds; --only-presets keeps the one-seed paper grid out.
+    reseeded = reproduce.expand("mujoco", seeds=[2], only_algos=["acppo-ps"])
+    assert {r.preset for r in reseeded} == {"tuned", "paper"}
+    tuned = reproduce.expand("mujoco", seeds=[2], only_algos=["acppo-ps"], only_presets=["tuned"])
+    assert [r.preset for r in tuned] == ["tuned"] * 4 and {r.seed for r in tuned} == {2}
 
 
 def test_sweep_resume_skip_and_summary(reproduce, tmp_path, capsys, monkeypatch):
@@ -275,3 +282,14 @@ def test_run_whose_env_cannot_be_saved_is_restarted(reproduce, tmp_path, monkeyp
     assert reproducible(read_csv(directory / "metrics.csv")) == reproducible(
         read_csv(tmp_path / "reference" / "metrics.csv")
     )
+
+
+def test_only_presets_on_the_command_line(reproduce, tmp_path, capsys):
+    argv = ["--experiment", "mujoco", "--root", str(tmp_path), "--dry-run"]
+    assert reproduce.main([*argv, "--seeds", "2", "--only-presets", "paper"]) == 0
+    listed = [line.split()[1] for line in capsys.readouterr().out.splitlines()[:-1]]
+    assert len(listed) == 4 and all("__acppo-ps__paper__1M__s2" in name for name in listed)
+    with pytest.raises(SystemExit) as exit_info:
+        reproduce.main([*argv, "--only-presets", "tunned"])
+    assert exit_info.value.code == 2
+    assert "invalid choice: 'tunned'" in capsys.readouterr().err
