@@ -61,8 +61,8 @@ def main() -> None:
 
     import ray
 
-    from acppo.config import preset
     from acppo.distributed import RayRollouts, batch_bytes, state_dict_bytes
+    from acppo.registry import preset
     from acppo.trainer import Trainer
 
     cfg1 = preset(
@@ -85,8 +85,7 @@ def main() -> None:
 
     # -- in-process (workers=1, today's path) and Ray workers, side by side -------------------
     trainer = Trainer(cfg1)
-    obs, _ = trainer.env.reset(seed=cfg1.seed)
-    trainer._obs, trainer._state = trainer._padded(obs), trainer._env_state()
+    trainer.rollout.reset(cfg1.seed)
     sd = trainer.model.state_dict()
     weights, weights_pickled = state_dict_bytes(trainer.model), len(pickle.dumps(sd))
     start = time.perf_counter()
@@ -94,7 +93,7 @@ def main() -> None:
     ray_start = time.perf_counter() - start
     trainer_w = Trainer(cfgw)
     start = time.perf_counter()
-    rollouts = RayRollouts(trainer_w)
+    rollouts = RayRollouts(trainer_w.cfg)
     actors_start = time.perf_counter() - start
     resume_state = len(pickle.dumps(rollouts.get_state()["workers"][0]))
     load = os.getloadavg()[0]

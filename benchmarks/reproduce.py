@@ -91,7 +91,7 @@ CURVE_COLUMNS = (
 )
 # Fields that change no result: not compared between a run directory's config and the grid's.
 PRESETS = ("tuned", "paper")
-"""The presets a grid can use (``acppo.config.preset``)."""
+"""The presets a grid can use (``acppo.registry.preset``)."""
 
 IGNORED_FIELDS = ("checkpoint_every", "progress", "run_dir", "worker_timeout_s")
 
@@ -112,7 +112,7 @@ class Grid:
     total_steps: int
     """Env steps per run (``--total-steps`` replaces it)."""
     preset: str = "tuned"
-    """``tuned`` or ``paper`` (``acppo.config.preset``)."""
+    """``tuned`` or ``paper`` (``acppo.registry.preset``)."""
     overrides: Mapping[str, Any] = field(default_factory=dict)
     """Config fields set on top of the preset; they are part of the run's name."""
 
@@ -266,7 +266,7 @@ def expand(
 
 def build_config(run: Run):
     """The training config of ``run`` (the one the runner trains, and compares on a rerun)."""
-    from acppo.config import preset
+    from acppo.registry import preset
 
     cfg = preset(
         run.preset,
@@ -336,7 +336,7 @@ def _last_iteration(directory: Path) -> int:
 def checkpointable(cfg) -> bool:
     """Whether the task's vector env can save its state in a checkpoint (else a run cannot be
     resumed mid-way, only restarted)."""
-    from acppo.trainer import env_state, make_env
+    from acppo.envs import env_state, make_env
 
     env = make_env(cfg, num_envs=1)
     try:

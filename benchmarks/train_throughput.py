@@ -44,7 +44,7 @@ from pathlib import Path
 import torch
 
 import update_scaling  # benchmarks/update_scaling.py, beside this script
-from acppo.config import preset
+from acppo.registry import preset
 
 SPS_TARGET = 3000.0
 SCALING_TARGET = 1.5

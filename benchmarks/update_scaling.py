@@ -32,7 +32,7 @@ from pathlib import Path
 
 import torch
 
-from acppo.config import preset
+from acppo.registry import preset
 from acppo.trainer import Trainer
 
 CONFS = ("4x2", "10x2", "20x2", "40x2")
@@ -60,8 +60,7 @@ def load_average() -> str:
 def ready_trainer(cfg) -> Trainer:
     """A Trainer whose env is reset and ready to ``collect`` (no run directory is written)."""
     trainer = Trainer(cfg, run_dir=os.devnull)  # never written: train() is not called
-    obs, _ = trainer.env.reset(seed=cfg.seed)
-    trainer._obs, trainer._state = trainer._padded(obs), trainer._env_state()
+    trainer.rollout.reset(cfg.seed)
     return trainer
 
 

@@ -75,7 +75,7 @@ def final_returns(summary: Path, task: str, preset_name: str) -> dict[str, float
 
 def measure(task: str, algos: list[str], preset_name: str, rounds: int, quick: bool) -> dict:
     """Median seconds per iteration and batch size per algorithm, interleaved over rounds."""
-    from acppo.config import preset
+    from acppo.registry import preset
 
     scenario, conf = split_task(task)
     small = {"num_envs": 2, "rollout_length": 50} if quick else {}

@@ -20,8 +20,7 @@ import sys
 
 import tyro
 
-from acppo.config import preset
-from acppo.registry import ALGORITHMS
+from acppo.registry import ALGORITHMS, preset
 from acppo.trainer import Trainer
 
 # A budget that finishes in minutes on 2 cores (override with --total-steps).

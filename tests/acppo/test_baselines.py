@@ -15,7 +15,6 @@ pytest.importorskip("mujoco")
 from test_trainer import TASKS, read_metrics, reproducible, tiny_fields  # noqa: E402
 
 from acppo.algorithm import EnvSpec  # noqa: E402
-from acppo.config import preset  # noqa: E402
 from acppo.happo import HAPPO  # noqa: E402
 from acppo.hatrpo import (  # noqa: E402
     HATRPO,
@@ -25,7 +24,8 @@ from acppo.hatrpo import (  # noqa: E402
 )
 from acppo.mappo import MAPPO  # noqa: E402
 from acppo.networks import GaussianActor  # noqa: E402
-from acppo.ppo import value_loss  # noqa: E402
+from acppo.policy import critic_loss  # noqa: E402
+from acppo.registry import preset  # noqa: E402
 from acppo.storage import Batch  # noqa: E402
 from acppo.trainer import Trainer  # noqa: E402
 
@@ -61,7 +61,10 @@ def random_batch(model, seed: int = 0) -> Batch:
 
 
 def tiny_baseline(algo: str, iterations: int, **overrides):
-    return preset("tuned", **tiny_fields(iterations, algo=algo, **overrides))
+    fields = tiny_fields(iterations, algo=algo, **overrides)
+    if algo == "hatrpo":
+        del fields["ppo_epochs"]  # a trust-region step has no policy epochs
+    return preset("tuned", **fields)
 
 
 # --------------------------------------------------------------------------------------------
@@ -74,14 +77,14 @@ def test_happo_factor_is_product_of_earlier_agents_ratios_in_drawn_order():
     model = HAPPO(cfg, spec())
     batch = random_batch(model)
     order = torch.tensor([2, 0, 1])
-    model.update(batch, order, torch.Generator().manual_seed(1))
+    generator = torch.Generator().manual_seed(1)
+    _, factors = model.sequential_update(batch, model.advantages(batch), order, generator)
     # After the iteration each agent's ratio on the batch (agents are not touched again once
     # updated, so this is the ratio the later agents saw).
     with torch.no_grad():
         new, _ = model.log_prob_entropy(batch.obs, batch.actions)
     ratio = torch.exp(new - batch.log_probs)
     assert not torch.allclose(ratio, torch.ones_like(ratio))  # the update moved every agent
-    factors = model.last_factors
     torch.testing.assert_close(factors[0], torch.ones(B))
     torch.testing.assert_close(factors[1], ratio[:, 2])
     torch.testing.assert_close(factors[2], ratio[:, 2] * ratio[:, 0])
@@ -245,12 +248,14 @@ def test_value_loss_huber_and_clipping_by_hand():
     cfg = preset("tuned", algo="mappo", huber_delta=1.0, clip_eps=0.2)
     pred, old, target = torch.tensor([0.5, 3.0]), torch.tensor([0.0, 0.0]), torch.tensor([0.0, 0.0])
     # Unclipped Huber: 0.5 * 0.25 and 3 - 0.5; clipped preds 0.2, 0.2 -> 0.02, 0.02.
-    assert float(value_loss(pred, old, target, cfg)) == pytest.approx((0.125 + 2.5) / 2)
+    assert float(critic_loss(cfg, pred, old, target)) == pytest.approx((0.125 + 2.5) / 2)
     cfg_mse = dataclasses.replace(cfg, value_loss="mse", value_clip=False)
-    assert float(value_loss(pred, old, target, cfg_mse)) == pytest.approx((0.125 + 4.5) / 2)
+    assert float(critic_loss(cfg_mse, pred, old, target)) == pytest.approx((0.125 + 4.5) / 2)
+    cfg_squared = dataclasses.replace(cfg_mse, value_loss="squared")
+    assert float(critic_loss(cfg_squared, pred, old, target)) == pytest.approx((0.25 + 9.0) / 2)
     # Clipping takes the larger error: a prediction moving towards the target past the clip.
     pred, old, target = torch.tensor([1.0]), torch.tensor([0.0]), torch.tensor([1.0])
-    assert float(value_loss(pred, old, target, cfg)) == pytest.approx(0.5 * 0.8**2)
+    assert float(critic_loss(cfg, pred, old, target)) == pytest.approx(0.5 * 0.8**2)
 
 
 # --------------------------------------------------------------------------------------------
@@ -286,12 +291,20 @@ def test_unknown_algo_and_mismatched_config_class():
 def test_paper_presets_follow_tables_1_and_2():
     for algo in BASELINES:
         cfg = preset("paper", algo=algo)
-        assert (cfg.actor_lr, cfg.ppo_epochs, cfg.optimizer) == (5e-6, 5, "adam"), algo
-        assert (cfg.critic_lr, cfg.entropy_coef, cfg.max_grad_norm) == (5e-3, 0.01, 10.0)
+        if algo != "hatrpo":  # a trust-region step: no actor lr, epochs or entropy bonus
+            assert (cfg.actor_lr, cfg.ppo_epochs, cfg.entropy_coef) == (5e-6, 5, 0.01), algo
+        assert (cfg.critic_lr, cfg.optimizer, cfg.max_grad_norm) == (5e-3, "adam", 10.0)
         assert (cfg.num_envs, cfg.rollout_length, cfg.hidden_sizes) == (4, 1000, (64,))
         assert (cfg.activation, cfg.num_minibatches, cfg.clip_eps) == ("relu", 1, 0.2)
     hatrpo = preset("paper", algo="hatrpo")
     assert (hatrpo.kl_threshold, hatrpo.accept_ratio) == (5e-3, 0.5)
+    # Fields HATRPO would ignore are not offered (so not in its --help either).
+    for field in ("actor_lr", "ppo_epochs", "entropy_coef"):
+        assert not hasattr(hatrpo, field)
+    with pytest.raises(
+        ValueError, match=r"HATRPOConfig \(hatrpo\) has no field\(s\) \['ppo_epochs'\]"
+    ):
+        preset("tuned", algo="hatrpo", ppo_epochs=3)
 
 
 # --------------------------------------------------------------------------------------------

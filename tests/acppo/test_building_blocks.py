@@ -21,6 +21,7 @@ from acppo.networks import (  # noqa: E402
     make_mlp,
 )
 from acppo.normalization import ValueNorm  # noqa: E402
+from acppo.policy import masked_log_prob_entropy  # noqa: E402
 
 # --------------------------------------------------------------------------------------------
 # constraint coefficient alpha (eq. 15, 19, 20)
@@ -335,20 +336,24 @@ def test_gaussian_actor_distribution(sharing):
     mean, std = actor.mean(obs), actor.std().expand(4, 6, n_agents, act_dim)
     assert mean.shape == (4, 6, n_agents, act_dim)
     manual = (-((act - mean) ** 2) / (2 * std**2) - std.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
-    torch.testing.assert_close(actor.log_prob(obs, act), manual)
     ent = (0.5 + 0.5 * math.log(2 * math.pi) + std.log()).sum(-1)
-    torch.testing.assert_close(actor.entropy(obs), ent)
-    lp, en = actor.evaluate(obs, act)
+    # What training calls: the log-probability and entropy summed over the real action entries.
+    lp, en = masked_log_prob_entropy(actor.distribution(obs), act, torch.ones(act_dim))
     torch.testing.assert_close(lp, manual)
     torch.testing.assert_close(en, ent)
+    mask = torch.tensor([1.0, 0.0])  # a padded second entry counts for nothing
+    lp1, en1 = masked_log_prob_entropy(actor.distribution(obs), act, mask)
+    manual1 = -((act - mean) ** 2) / (2 * std**2) - std.log() - 0.5 * math.log(2 * math.pi)
+    torch.testing.assert_close(lp1, manual1[..., 0])
+    torch.testing.assert_close(en1, (0.5 + 0.5 * math.log(2 * math.pi) + std.log())[..., 0])
     dist = actor.distribution(obs)
     torch.testing.assert_close(dist.mean, mean)
     torch.testing.assert_close(actor(obs), mean)
     assert actor.log_std.shape == (
         (n_agents, act_dim) if sharing == "heterogeneous" else (act_dim,)
     )
-    # log_std receives a gradient through log_prob
-    actor.log_prob(obs, act).sum().backward()
+    # log_std receives a gradient through the log-probability
+    masked_log_prob_entropy(actor.distribution(obs), act, torch.ones(act_dim))[0].sum().backward()
     assert actor.log_std.grad is not None and actor.log_std.grad.abs().sum() > 0
 
 
@@ -367,10 +372,18 @@ def test_batched_linear_equals_separate_linears():
             lin.weight.copy_(layer.weight[k].T)
             lin.bias.copy_(layer.bias[k])
         torch.testing.assert_close(y[..., k, :], lin(x[..., k, :]))
-        torch.testing.assert_close(y[..., k, :], layer.agent_linear(k)(x[..., k, :]))
     # agent k's output depends on agent k's weights only
     y[:, :, 1].sum().backward()
     assert layer.weight.grad[[0, 2, 3]].abs().sum() == 0 and layer.weight.grad[1].abs().sum() > 0
+
+
+def agent_linear(layer: BatchedLinear, k: int) -> torch.nn.Linear:
+    """A standalone ``nn.Linear`` copy of agent ``k``'s layer."""
+    lin = torch.nn.Linear(layer.in_features, layer.out_features)
+    with torch.no_grad():
+        lin.weight.copy_(layer.weight[k].T)
+        lin.bias.copy_(layer.bias[k])
+    return lin
 
 
 def test_orthogonal_init_and_heterogeneous_mlp_equals_per_agent_loop():
@@ -392,7 +405,7 @@ def test_orthogonal_init_and_heterogeneous_mlp_equals_per_agent_loop():
     for k in range(n_agents):
         h = x[:, k]
         for m in net:
-            h = m.agent_linear(k)(h) if isinstance(m, BatchedLinear) else m(h)
+            h = agent_linear(m, k)(h) if isinstance(m, BatchedLinear) else m(h)
         torch.testing.assert_close(y[:, k], h)
 
 

@@ -21,7 +21,7 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("mujoco")
 
-from acppo.config import preset  # noqa: E402
+from acppo.registry import preset  # noqa: E402
 from acppo.trainer import Trainer  # noqa: E402
 
 ALGOS = ("acppo-ps", "acppo-d", "acppo-ha", "ippo", "mappo", "happo", "hatrpo", "maddpg")

@@ -36,8 +36,9 @@ from test_trainer import (  # noqa: E402
 )
 
 from acppo import distributed  # noqa: E402
-from acppo.config import ACPPOConfig, preset  # noqa: E402
+from acppo.acppo import ACPPOConfig  # noqa: E402
 from acppo.distributed import RayRollouts, RolloutWorker, merge_batches  # noqa: E402
+from acppo.registry import preset  # noqa: E402
 from acppo.storage import Batch  # noqa: E402
 from acppo.trainer import Trainer  # noqa: E402
 
@@ -117,7 +118,7 @@ def test_batch_is_the_workers_collects_in_worker_order(local_ray, tmp_path):
     # The same workers, in this process (RolloutWorker is a plain class; Ray runs it as an actor).
     local = [RolloutWorker(cfg, w) for w in range(WORKERS)]
     weights = trainer.model.state_dict()
-    rollouts = RayRollouts(trainer)
+    rollouts = RayRollouts(trainer.cfg)
     try:
         assert rollouts.get_state()["workers"][1]["worker"] == 1
         for it in range(3):
@@ -149,7 +150,7 @@ def test_worker_state_round_trip_of_the_generic_adapter(monkeypatch):
     cfg = preset("tuned", env="matrix_game", num_envs=3, rollout_length=4, total_steps=24)
     cfg = dataclasses.replace(cfg, workers=2, progress=False)
     worker = RolloutWorker(cfg, 1)
-    weights = worker.collector.model.state_dict()
+    weights = worker.rollout.model.state_dict()
     worker.collect(weights)
     state = worker.get_state()
     assert state["env"] is not None
@@ -160,7 +161,7 @@ def test_worker_state_round_trip_of_the_generic_adapter(monkeypatch):
 
     # Instances that do not pickle: the worker is reset instead (exact for this stateless
     # one-step game), with a warning that says why, and the generator is restored.
-    adapter = type(worker.collector.env)
+    adapter = type(worker.rollout.env)
 
     def unpicklable(self):
         raise TypeError("SomeEnv cannot be checkpointed: its instances do not pickle")
@@ -185,11 +186,11 @@ def signal_worker_1(trainer: Trainer, sig: int, seen: dict, then=None) -> thread
 
     def run() -> None:
         deadline = time.monotonic() + 300
-        while not (trainer.rollouts is not None and trainer.iteration >= 1):
+        while not (trainer.ray_rollouts is not None and trainer.iteration >= 1):
             if time.monotonic() > deadline:
                 return
             time.sleep(0.005)
-        rollouts = trainer.rollouts
+        rollouts = trainer.ray_rollouts
         seen["rollouts"] = rollouts
         pid = ray.get(rollouts.actors[1].pid.remote())
         os.kill(pid, sig)
@@ -366,7 +367,7 @@ def test_maddpg_counter_advances_on_the_learner(local_ray, tmp_path):
         },
     )
     trainer = Trainer(cfg, tmp_path)
-    rollouts = RayRollouts(trainer)
+    rollouts = RayRollouts(trainer.cfg)
     try:
         batch, _ = rollouts.collect(trainer.model)
     finally:
@@ -417,11 +418,11 @@ def test_missing_ray_names_the_extra(tmp_path, monkeypatch):
     trainer = Trainer(tiny(2), tmp_path)
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(ImportError, match=r"acppo\[ray\]"):
-        RayRollouts(trainer)
+        RayRollouts(trainer.cfg)
 
 
 def test_resume_with_another_worker_count_is_refused(tmp_path):
     trainer = Trainer(tiny(2, workers=3, total_steps=3 * BATCH), tmp_path)
     state = {"version": 1, "workers": [None, None]}
     with pytest.raises(ValueError, match="--workers 3"):
-        RayRollouts(trainer, state=state)
+        RayRollouts(trainer.cfg, state=state)

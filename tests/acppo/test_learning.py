@@ -16,7 +16,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from acppo.config import preset  # noqa: E402
+from acppo.registry import preset  # noqa: E402
 from acppo.trainer import Trainer  # noqa: E402
 
 MATRIX_SEEDS = (1, 2, 3, 4, 5)

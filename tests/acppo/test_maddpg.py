@@ -28,7 +28,6 @@ from test_trainer import (  # noqa: E402
 
 from acppo import maddpg  # noqa: E402
 from acppo.algorithm import EnvSpec  # noqa: E402
-from acppo.config import preset  # noqa: E402
 from acppo.maddpg import (  # noqa: E402
     MADDPG,
     MADDPGConfig,
@@ -36,6 +35,7 @@ from acppo.maddpg import (  # noqa: E402
     polyak_update,
     replay_bytes_per_transition,
 )
+from acppo.registry import preset  # noqa: E402
 from acppo.storage import Batch  # noqa: E402
 from acppo.trainer import Trainer  # noqa: E402
 

@@ -268,7 +268,7 @@ def test_run_whose_env_cannot_be_saved_is_restarted(reproduce, tmp_path, monkeyp
     resumed: the runner starts the run again, and it ends as an uninterrupted run does."""
     import acppo.trainer
 
-    monkeypatch.setattr(acppo.trainer, "env_state", lambda env: (None, "instances do not pickle"))
+    monkeypatch.setattr(acppo.rollout, "env_state", lambda env: (None, "instances do not pickle"))
     run = reproduce.expand("tiny")[0]
     directory = reproduce.run_dir(tmp_path / "grid", run)
     cfg = reproduce.build_config(run)

@@ -24,7 +24,8 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("mujoco")
 
-from acppo.config import ACPPOConfig, preset  # noqa: E402
+from acppo.acppo import ACPPOConfig  # noqa: E402
+from acppo.registry import preset  # noqa: E402
 from acppo.trainer import TIMING_KEYS, Trainer  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings(
@@ -177,7 +178,7 @@ def test_resume_of_a_generic_parallel_env_run(tmp_path, monkeypatch):
     # An env that cannot save its state: the checkpoint says why, and resume refuses it.
     import acppo.trainer
 
-    monkeypatch.setattr(acppo.trainer, "env_state", lambda env: (None, "instances do not pickle"))
+    monkeypatch.setattr(acppo.rollout, "env_state", lambda env: (None, "instances do not pickle"))
     Trainer(cfg, tmp_path / "unsaved").train(max_iterations=2)
     with pytest.raises(ValueError, match="cannot be resumed mid-run.*instances do not pickle"):
         Trainer.resume(tmp_path / "unsaved")

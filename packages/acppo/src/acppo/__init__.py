@@ -1,9 +1,13 @@
-"""ACPPO trainer package (the trainer loop lands with the trainer issue).
+"""ACPPO and its baselines on PettingZoo ParallelEnvs.
 
-Building blocks so far: :mod:`acppo.coefficient` (the constraint coefficient alpha, eq. 15/19/20),
-:mod:`acppo.gae` (GAE with time-limit bootstrapping), :mod:`acppo.networks` (MLPs, Gaussian actor,
-value and advantage networks, shared or per-agent batched weights) and :mod:`acppo.normalization`
-(running value normaliser).
+Start with :class:`acppo.trainer.Trainer` and :func:`acppo.registry.preset`::
+
+    from acppo.registry import preset
+    from acppo.trainer import Trainer
+
+    Trainer(preset("tuned", algo="acppo-ps", env="HalfCheetah", agent_conf="6x1")).train()
+
+The README's Layout section maps the modules.
 """
 
-__version__ = "0.0.1"
+__version__ = "0.1.0"

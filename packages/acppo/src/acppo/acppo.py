@@ -18,18 +18,72 @@ Interpretations are listed in ``docs/algorithms/acppo.md``.
 from __future__ import annotations
 
 import copy
-import math
+from dataclasses import dataclass
+from typing import Literal
 
 import torch
 
 from acppo.algorithm import Algorithm, EnvSpec, gradient_step, make_optimizer, minibatches
 from acppo.coefficient import constraint_coefficient
-from acppo.config import PRESETS, TASK_DEFAULTS, ACPPOConfig
+from acppo.config import TASK_DEFAULTS, TUNED_FIELDS, PPOConfig
 from acppo.networks import AdvantageNet, GaussianActor, ValueNet
 from acppo.normalization import ValueNorm
+from acppo.policy import (
+    critic_loss,
+    masked_log_prob_entropy,
+    ppo_loss,
+    ratio_metrics,
+    sample_gaussian,
+)
 from acppo.storage import Batch
 
-__all__ = ["ACPPO", "PRESETS", "TASK_DEFAULTS", "ACPPOConfig"]
+__all__ = ["ACPPO", "PRESETS", "ACPPOConfig"]
+
+
+@dataclass
+class ACPPOConfig(PPOConfig):
+    """An ACPPO run (ACPPO-PS, ACPPO-D or ACPPO-HA)."""
+
+    algo: Literal["acppo-ps", "acppo-d", "acppo-ha"] = "acppo-ps"
+    """acppo-ps (shared weights, soft threshold, eq. 20), acppo-d (shared weights, hard
+    threshold, eq. 15) or acppo-ha (one network per agent, soft threshold)."""
+    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    """RMSprop for ACPPO (paper §5), Adam otherwise."""
+    ppo_epochs: int = 50
+    """Policy epochs per iteration (paper Table 2: 50 for ACPPO)."""
+    critic_epochs: int = 5
+    """Epochs of the critic and of the advantage network per iteration."""
+    value_loss: Literal["huber", "mse", "squared"] = "squared"
+    """Critic loss: ``squared`` (``error^2``, eq. 22), Huber (MAPPO) or ``mse`` (HARL's
+    ``0.5 * error^2``)."""
+    value_clip: bool = False
+    """Clip the new value predictions to ``old +- clip_eps`` (MAPPO's value clipping)."""
+    alpha_eps: float = 0.2
+    """Clip range of the soft coefficient, ``clip(exp(.), 1 - eps, 1 + eps)`` (eq. 20)."""
+    advantage_source: Literal["gae", "network"] = "gae"
+    """Which advantage enters eq. 21: the GAE estimate (default) or the advantage network."""
+
+    def validate(self) -> ACPPOConfig:
+        super().validate()
+        if not 0.0 < self.alpha_eps < 1.0:
+            raise ValueError(f"alpha_eps must be in (0, 1), got {self.alpha_eps!r}")
+        return self
+
+    @property
+    def shared(self) -> bool:
+        """Whether the agents share weights (ACPPO-PS and -D)."""
+        return self.algo != "acppo-ha"
+
+    @property
+    def threshold(self) -> Literal["soft", "hard"]:
+        """The coefficient rule: hard for ACPPO-D (eq. 15), soft otherwise (eq. 20)."""
+        return "hard" if self.algo == "acppo-d" else "soft"
+
+
+PRESETS: dict[str, ACPPOConfig] = {
+    "paper": ACPPOConfig(),  # Tables 1-2 of the paper exactly
+    "tuned": ACPPOConfig(**TUNED_FIELDS),  # the family's tuned values, with RMSprop
+}
 
 
 class ACPPO(Algorithm):
@@ -39,6 +93,10 @@ class ACPPO(Algorithm):
         cfg: The run's configuration (``algo`` selects sharing and threshold).
         spec: The env's padded sizes and action masks.
     """
+
+    config_class = ACPPOConfig
+    presets = PRESETS
+    task_defaults = TASK_DEFAULTS
 
     def __init__(self, cfg: ACPPOConfig, spec: EnvSpec) -> None:
         super().__init__(cfg, spec)
@@ -69,9 +127,7 @@ class ACPPO(Algorithm):
         self, obs: torch.Tensor, actions: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Masked log-probability and entropy, ``[B, A]`` each."""
-        dist = self.actor.distribution(obs)
-        mask = self.act_mask
-        return (dist.log_prob(actions) * mask).sum(-1), (dist.entropy() * mask).sum(-1)
+        return masked_log_prob_entropy(self.actor.distribution(obs), actions, self.act_mask)
 
     @torch.no_grad()
     def act(
@@ -130,35 +186,31 @@ class ACPPO(Algorithm):
         for _ in range(cfg.ppo_epochs):
             for idx in minibatches(len(batch), cfg.num_minibatches, generator):
                 log_prob, entropy = self.log_prob_entropy(batch.obs[idx], batch.actions[idx])
-                ratio = torch.exp(log_prob - batch.log_probs[idx])
-                a = constrained[idx]
-                surrogate = torch.minimum(
-                    ratio * a, torch.clamp(ratio, 1 - cfg.clip_eps, 1 + cfg.clip_eps) * a
+                loss, policy_loss, ratio = ppo_loss(
+                    log_prob,
+                    batch.log_probs[idx],
+                    constrained[idx],
+                    entropy,
+                    cfg.clip_eps,
+                    cfg.entropy_coef,
                 )
-                policy_loss = -surrogate.mean()
-                entropy_loss = -entropy.mean()
-                loss = policy_loss + cfg.entropy_coef * entropy_loss
                 gradient_step(self.actor_opt, self.actor, loss, cfg.max_grad_norm)
-        with torch.no_grad():
-            approx_kl = ((ratio - 1) - torch.log(ratio)).mean()
-            clipfrac = ((ratio - 1).abs() > cfg.clip_eps).float().mean()
         metrics.update(
             {
                 "losses/policy_loss": policy_loss.item(),
-                "losses/entropy": -entropy_loss.item(),
-                "losses/approx_kl": float(approx_kl),
-                "losses/clipfrac": float(clipfrac),
+                "losses/entropy": entropy.mean().item(),
+                **ratio_metrics(ratio, cfg.clip_eps),
             }
         )
 
         # Line 11: the critic regresses onto the team return (eq. 22).
-        targets = batch.returns
+        targets, old = batch.returns, batch.values
         if self.value_norm is not None:
             self.value_norm.update(targets.reshape(-1, self.n_agents))
-            targets = self.value_norm.normalize(targets)
+            targets, old = self.value_norm.normalize(targets), self.value_norm.normalize(old)
         for _ in range(cfg.critic_epochs):
             for idx in minibatches(len(batch), cfg.num_minibatches, generator):
-                loss = (self.critic(batch.obs[idx]) - targets[idx]).pow(2).mean()
+                loss = critic_loss(cfg, self.critic(batch.obs[idx]), old[idx], targets[idx])
                 gradient_step(self.critic_opt, self.critic, loss, cfg.max_grad_norm)
         metrics["losses/value_loss"] = loss.item()
         metrics["charts/action_std"] = self.actor.std().mean().item()
@@ -170,28 +222,3 @@ class ACPPO(Algorithm):
             "critic": self.critic_opt,
             "advantage": self.advantage_opt,
         }
-
-
-_LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
-
-
-def sample_gaussian(
-    actor: GaussianActor,
-    obs: torch.Tensor,
-    act_mask: torch.Tensor,
-    generator: torch.Generator | None,
-    deterministic: bool,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Actions ``mean + std * noise`` (the mean if deterministic) and their masked log-probs.
-
-    The log-probability is computed from the noise, ``-noise^2 / 2 - log std - log sqrt(2 pi)``,
-    which saves a second pass through the actor.
-    """
-    mean, std = actor.mean(obs), actor.std()
-    if deterministic:
-        noise = torch.zeros_like(mean)
-    else:
-        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
-    actions = mean + std * noise
-    log_prob = (-0.5 * noise.square() - torch.log(std) - _LOG_SQRT_2PI) * act_mask
-    return actions * act_mask, log_prob.sum(-1)

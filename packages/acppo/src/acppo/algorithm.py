@@ -10,6 +10,9 @@ An algorithm is an ``nn.Module`` built from ``(cfg, spec)``. The trainer calls
 - ``update(batch, order, generator)`` once per iteration, with the iteration's agent order;
   returns scalar metrics (CleanRL-style names ``losses/...``, ``charts/...``).
 
+Each algorithm class also names its config class and presets (``config_class``, ``presets``,
+``task_defaults``); :mod:`acppo.registry` lists the classes.
+
 Checkpoints hold ``state_dict()`` (parameters and buffers), ``optimizer_state()`` and
 ``extra_state()`` (anything else an exact resume needs, such as a replay buffer).
 """
@@ -97,6 +100,12 @@ class Algorithm(nn.Module):
 
     on_policy: ClassVar[bool] = True
     """Whether the trainer computes values, GAE advantages and returns for the batch."""
+    config_class: ClassVar[type]
+    """The algorithm's config dataclass (its ``algo`` Literal names the ``--algo`` values)."""
+    presets: ClassVar[dict[str, Any]]
+    """``{"paper": config, "tuned": config}``."""
+    task_defaults: ClassVar[dict[str, dict[str, Any]]] = {}
+    """Per-task overrides of the ``tuned`` preset, keyed by ``env``."""
 
     def __init__(self, cfg: Any, spec: EnvSpec) -> None:
         super().__init__()

@@ -1,22 +1,19 @@
-"""Typed configuration of a training run: the fields every algorithm shares, the on-policy
-family's, and ACPPO's, with the paper's and a tuned preset.
+"""Typed configuration of a training run: the fields every algorithm shares and the on-policy
+family's, with the values the family's presets share.
 
 Every field has a docstring (the CLI of ``examples/train_acppo.py`` is generated from them by
 tyro). ``validate`` rejects bad values before any work starts, naming the field and what is
-allowed. The baselines' configs subclass :class:`PPOConfig` or :class:`TrainConfig` in their own
-modules; :func:`preset` finds any algorithm's presets through :mod:`acppo.registry`.
+allowed. Each algorithm's config subclasses one of these in the algorithm's own module and
+names the algorithm once, as the ``Literal`` of its ``algo`` field.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import functools
 import math
+import typing
 from dataclasses import dataclass
-from typing import ClassVar, Literal
-
-Algo = Literal["acppo-ps", "acppo-d", "acppo-ha"]
-"""ACPPO-PS: shared weights, soft threshold (eq. 20). ACPPO-D: shared weights, hard threshold
-(eq. 15). ACPPO-HA: one network per agent, soft threshold."""
+from typing import Literal
 
 
 def check_positive_ints(cfg: object, names: tuple[str, ...]) -> None:
@@ -46,9 +43,6 @@ def check_unit_interval(cfg: object, names: tuple[str, ...]) -> None:
 @dataclass
 class TrainConfig:
     """What every algorithm's run has: task, budget, networks, outputs."""
-
-    ALGOS: ClassVar[tuple[str, ...]] = ()
-    """The ``algo`` values this config class serves (set by each subclass)."""
 
     # -- task ---------------------------------------------------------------------------------
     env: str = "HalfCheetah"
@@ -123,16 +117,20 @@ class TrainConfig:
     progress: bool = True
     """Show a progress bar."""
 
+    @classmethod
+    @functools.cache
+    def algos(cls) -> tuple[str, ...]:
+        """The ``algo`` values this config class serves: the ``Literal`` of its ``algo`` field
+        (empty for the shared base classes, whose ``algo`` is any string)."""
+        return tuple(typing.get_args(typing.get_type_hints(cls)["algo"]))
+
     def validate(self) -> TrainConfig:
         """Raise ValueError naming the first bad field and what is allowed; returns self."""
-        from acppo.registry import ALGORITHMS
-
-        if self.algo not in ALGORITHMS:
-            raise ValueError(f"unknown algo {self.algo!r}; available: {sorted(ALGORITHMS)}")
-        if self.ALGOS and self.algo not in self.ALGOS:
+        served = self.algos()
+        if served and self.algo not in served:
             raise ValueError(
                 f"algo {self.algo!r} is not configured by {type(self).__name__} "
-                f"(it serves {list(self.ALGOS)}); use acppo.config.preset(..., algo={self.algo!r})"
+                f"(it serves {list(served)}); use acppo.registry.preset(..., algo={self.algo!r})"
             )
         check_positive_ints(
             self,
@@ -166,27 +164,22 @@ class TrainConfig:
 
 
 @dataclass
-class PPOConfig(TrainConfig):
-    """The on-policy family (ACPPO, IPPO, MAPPO, HAPPO, HATRPO): Gaussian actors, GAE."""
+class OnPolicyConfig(TrainConfig):
+    """The on-policy family (ACPPO, IPPO, MAPPO, HAPPO, HATRPO): Gaussian actors, a critic
+    trained on the team return, GAE."""
 
     gae_lambda: float = 0.95
     """GAE lambda."""
-    actor_lr: float = 5e-6
-    """Actor learning rate (paper Table 2)."""
     critic_lr: float = 5e-3
     """Critic learning rate (paper Table 1)."""
     optimizer: Literal["rmsprop", "adam"] = "adam"
     """RMSprop (ACPPO, paper §5) or Adam (the baselines)."""
-    ppo_epochs: int = 5
-    """Policy epochs per iteration (paper Table 2: 50 for ACPPO, 5 for the PPO baselines)."""
     critic_epochs: int = 5
     """Critic epochs per iteration."""
     num_minibatches: int = 1
     """Mini-batches per epoch (paper: 1)."""
     clip_eps: float = 0.2
-    """PPO clip range."""
-    entropy_coef: float = 0.01
-    """Entropy bonus."""
+    """PPO clip range of the policy ratio, and the range of value clipping."""
     std_x_coef: float = 1.0
     """Std parameterisation ``sigmoid(log_std / std_x_coef) * std_y_coef`` (paper: 1)."""
     std_y_coef: float = 0.5
@@ -198,16 +191,21 @@ class PPOConfig(TrainConfig):
     """Standardise the advantages of a batch before the policy loss."""
     value_normalization: bool = True
     """Normalise the critic's targets with running statistics."""
+    value_loss: Literal["huber", "mse", "squared"] = "huber"
+    """Critic loss: Huber (MAPPO), ``mse`` (HARL's ``0.5 * error^2``) or ``squared``
+    (``error^2``, the paper's eq. 22)."""
+    huber_delta: float = 10.0
+    """Huber loss threshold (MAPPO: 10)."""
+    value_clip: bool = True
+    """Clip the new value predictions to ``old +- clip_eps`` (MAPPO's value clipping)."""
 
-    def validate(self) -> PPOConfig:
+    def validate(self) -> OnPolicyConfig:
         super().validate()
-        check_positive_ints(self, ("ppo_epochs", "critic_epochs", "num_minibatches"))
+        check_positive_ints(self, ("critic_epochs", "num_minibatches"))
         check_positive_floats(
-            self, ("actor_lr", "critic_lr", "clip_eps", "std_x_coef", "std_y_coef")
+            self, ("critic_lr", "clip_eps", "std_x_coef", "std_y_coef", "huber_delta")
         )
         check_unit_interval(self, ("gae_lambda",))
-        if self.entropy_coef < 0:
-            raise ValueError(f"entropy_coef must be >= 0, got {self.entropy_coef!r}")
         batch = self.num_envs * self.rollout_length
         if self.num_minibatches > batch:
             raise ValueError(f"num_minibatches must be <= the batch size {batch}")
@@ -215,75 +213,40 @@ class PPOConfig(TrainConfig):
 
 
 @dataclass
-class ACPPOConfig(PPOConfig):
-    """An ACPPO run (ACPPO-PS, ACPPO-D or ACPPO-HA)."""
+class PPOConfig(OnPolicyConfig):
+    """On-policy algorithms whose actors take PPO's clipped steps (all but HATRPO)."""
 
-    ALGOS: ClassVar[tuple[str, ...]] = ("acppo-ps", "acppo-d", "acppo-ha")
+    actor_lr: float = 5e-6
+    """Actor learning rate (paper Table 2)."""
+    ppo_epochs: int = 5
+    """Policy epochs per iteration (paper Table 2: 50 for ACPPO, 5 for the PPO baselines)."""
+    entropy_coef: float = 0.01
+    """Entropy bonus."""
 
-    algo: Algo = "acppo-ps"
-    """acppo-ps (shared weights, soft threshold), acppo-d (shared, hard) or acppo-ha (per agent)."""
-    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
-    """RMSprop for ACPPO (paper §5), Adam otherwise."""
-    ppo_epochs: int = 50
-    """Policy epochs per iteration (paper Table 2: 50 for ACPPO)."""
-    critic_epochs: int = 5
-    """Epochs of the critic and of the advantage network per iteration."""
-    alpha_eps: float = 0.2
-    """Clip range of the soft coefficient, ``clip(exp(.), 1 - eps, 1 + eps)`` (eq. 20)."""
-    advantage_source: Literal["gae", "network"] = "gae"
-    """Which advantage enters eq. 21: the GAE estimate (default) or the advantage network."""
-
-    def validate(self) -> ACPPOConfig:
+    def validate(self) -> PPOConfig:
         super().validate()
-        if not 0.0 < self.alpha_eps < 1.0:
-            raise ValueError(f"alpha_eps must be in (0, 1), got {self.alpha_eps!r}")
+        check_positive_ints(self, ("ppo_epochs",))
+        check_positive_floats(self, ("actor_lr",))
+        if self.entropy_coef < 0:
+            raise ValueError(f"entropy_coef must be >= 0, got {self.entropy_coef!r}")
         return self
 
-    @property
-    def shared(self) -> bool:
-        """Whether the agents share weights (ACPPO-PS and -D)."""
-        return self.algo != "acppo-ha"
 
-    @property
-    def threshold(self) -> Literal["soft", "hard"]:
-        """The coefficient rule: hard for ACPPO-D (eq. 15), soft otherwise (eq. 20)."""
-        return "hard" if self.algo == "acppo-d" else "soft"
-
-
-PRESETS: dict[str, ACPPOConfig] = {
-    # Tables 1-2 of the paper exactly.
-    "paper": ACPPOConfig(),
-    # Learns within a few million steps on 2 cores: the paper's actor lr (5e-6) comes from an
-    # early HAPPO script whose authors later used 5e-4; fewer policy epochs keep updates short.
-    "tuned": ACPPOConfig(
-        actor_lr=5e-4,
-        critic_lr=5e-3,
-        ppo_epochs=10,
-        critic_epochs=5,
-        num_minibatches=4,
-        num_envs=8,
-        rollout_length=250,
-        activation="tanh",
-    ),
-}
-
+TUNED_FIELDS: dict[str, object] = dict(
+    actor_lr=5e-4,
+    critic_lr=5e-3,
+    ppo_epochs=10,
+    num_minibatches=4,
+    num_envs=8,
+    rollout_length=250,
+    activation="tanh",
+)
+"""What every on-policy ``tuned`` preset sets over the paper's values (Tables 1-2), so that a
+comparison under it differs only in the algorithm; docs/algorithms/baselines.md says why each."""
 
 TASK_DEFAULTS: dict[str, dict[str, object]] = {
-    # The matrix game (one-step bandit, reward only on the strip |x - y| < 0.01, x, y > 0).
-    # Each agent's advantage is the team's, and whether a sample lands on the strip depends on
-    # the partner's noise as much as on the agent's own action: at greedy means of 0.8 and std
-    # 0.02 the exact gradient of one agent's mean is about +0.1, its estimate from a batch of
-    # 500 has a std of about 1.4. Several PPO epochs on such a batch fit its noise (measured
-    # with RMSprop, 5 epochs, clip 0.5: the means stall on the strip at 0.7-0.9, greedy
-    # 1.5-1.8, and only 1-3 seeds of 5 reach the corner at 200k). One epoch per batch with
-    # Adam averages the gradient over the last ~10 batches (its momentum, beta1 0.9) and climbs
-    # straight to the corner: measured greedy 2.80 on seeds 1-5 for ACPPO-PS and seeds 1-10 for
-    # ACPPO-D (actor lr 1e-3: ACPPO-D 4 of 5). With one epoch the PPO ratio is 1 throughout,
-    # so the clip range does not act. Also: many short batches (50 envs x 10 steps: one-step
-    # episodes, so the rollout length is free; 400 iterations in 200k), a small std from the
-    # start (std_y_coef 0.04: std 0.03, at most 0.04, so ~20% of samples hit the strip) and no
-    # entropy bonus (it only holds the std up). docs/results.md (experiment 1) has the figures
-    # and the variants that did not work.
+    # One-step bandit with a narrow rewarding strip: one Adam epoch per batch of many short
+    # rollouts and a small std (docs/results.md, experiment 1, has the measurements).
     "matrix_game": {
         "optimizer": "adam",
         "num_envs": 50,
@@ -295,36 +258,17 @@ TASK_DEFAULTS: dict[str, dict[str, object]] = {
         "entropy_coef": 0.0,
     },
 }
-"""Per-task defaults of the ``tuned`` preset, keyed by ``env``; explicit overrides win. The
-``paper`` preset stays exactly Tables 1-2 and ignores this table."""
-
-
-def preset(name: str, **overrides: object) -> TrainConfig:
-    """A copy of preset ``name`` ("paper" or "tuned") of ``overrides["algo"]`` (default
-    ``acppo-ps``), with fields overridden.
-
-    For ``tuned``, the algorithm's per-task defaults (for ACPPO :data:`TASK_DEFAULTS`) for the
-    requested ``env`` (the override, else the preset's) are applied first, then ``overrides``.
-    """
-    from acppo.registry import algorithm
-
-    spec = algorithm(str(overrides.get("algo", "acppo-ps")))
-    presets = spec.presets()
-    if name not in presets:
-        raise ValueError(f"unknown preset {name!r}; available: {sorted(presets)}")
-    base = dataclasses.replace(presets[name], algo=spec.name)
-    if name == "tuned":
-        env = overrides.get("env", base.env)
-        overrides = {**spec.task_defaults().get(str(env), {}), **overrides}
-    return dataclasses.replace(base, **overrides)
+"""Per-task defaults of every on-policy ``tuned`` preset, keyed by ``env``; explicit overrides
+win. The ``paper`` presets stay exactly Tables 1-2 and ignore this table."""
 
 
 __all__ = [
-    "PRESETS",
     "TASK_DEFAULTS",
-    "ACPPOConfig",
-    "Algo",
+    "TUNED_FIELDS",
+    "OnPolicyConfig",
     "PPOConfig",
     "TrainConfig",
-    "preset",
+    "check_positive_floats",
+    "check_positive_ints",
+    "check_unit_interval",
 ]

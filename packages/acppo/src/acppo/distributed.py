@@ -1,41 +1,20 @@
 """Rollouts on Ray actors: ``--workers N [--ray-address ADDR]``.
 
-With ``cfg.workers > 1`` the trainer (``acppo.trainer.Trainer.train``) builds a
-:class:`RayRollouts` and calls ``collect(model)`` once per iteration instead of
-``Trainer.collect``. ``N`` Ray actors (:class:`RolloutWorker`) each hold their own vector env of
-``cfg.num_envs`` copies and a collector that *is* a :class:`~acppo.trainer.Trainer` built from the
-same config, so a worker's rollout and GAE are exactly ``Trainer.collect``'s. The learner keeps the
-model, the optimisers and the update; only the rollout moves out.
+With ``cfg.workers > 1`` the trainer calls :meth:`RayRollouts.collect` once per iteration
+instead of collecting itself. ``N`` Ray actors (:class:`RolloutWorker`) each hold a
+:class:`~acppo.rollout.Rollout` of their own vector env of ``cfg.num_envs`` copies, so a worker's
+rollout and GAE are exactly the in-process ones; the learner keeps the model, the optimisers and
+the update. Per iteration the learner sends ``model.state_dict()`` (one ``ray.put`` shared by all
+workers) and each worker returns its batch, its finished episodes' returns, the changes
+collection made to integer buffers of the model (MADDPG's env-step counter) and its resume
+state. The merged batch is the workers' batches in worker order.
 
-Per iteration
-    learner -> every worker: ``model.state_dict()`` (``ray.put`` once, one object shared by all
-    workers: every parameter and buffer, i.e. actor, critic, advantage networks, target copy and
-    value normaliser; 18 kB of tensors for the default HalfCheetah 6x1 ACPPO-PS model, see
-    ``docs/scaling.md``);
-    worker -> learner: its :class:`~acppo.storage.Batch` of ``num_envs x rollout_length`` samples,
-    its finished episodes' returns, the changes collection made to integer buffers of the model
-    (MADDPG's env-step counter; merged into the learner's model as their sum) and its *resume
-    state* (env ``get_state()``, generator state, last observation and state tensors: ~20 kB).
-
-The merged batch is the workers' batches concatenated along the batch axis in worker order
-(``B = workers x rollout_length x num_envs``), ``finished`` the workers' lists in worker order.
-
-Seeds and reproducibility
-    Worker ``w`` resets its env with ``cfg.seed + w * cfg.num_envs`` (so copy ``i`` of worker ``w``
-    gets seed ``cfg.seed + w * num_envs + i``: all copies of the run are distinct, and worker 0's
-    are the in-process run's) and samples actions with its own ``torch.Generator`` seeded from
-    ``(cfg.seed, w)`` (:func:`worker_seed`). A run is reproducible for a fixed seed and worker
-    count (not across worker counts, and ``workers=1`` is the in-process path, not Ray).
-
-Fault tolerance
-    The learner holds, per worker, the resume state at the start of the current iteration (sent
-    back with the previous batch). A worker that dies (its process killed, its node lost) is
-    replaced by a new actor restored to that state, which collects the same share again with the
-    same weights: the batch is bit-identical to the one the dead worker would have returned, so a
-    run with a failure equals the unfailed run. A worker that sends no batch within
-    ``cfg.worker_timeout_s`` (it hangs: a stopped process, a stuck node) is killed and replaced
-    the same way. :meth:`RayRollouts.get_state` (the per-worker states) is what the trainer
-    checkpoints; ``Trainer.resume`` passes it back.
+Worker ``w`` resets its env with ``cfg.seed + w * cfg.num_envs`` and samples actions with a
+generator seeded from ``(cfg.seed, w)`` (:func:`worker_seed`): a run is reproducible for a fixed
+seed and worker count. A worker that dies, or sends nothing within ``cfg.worker_timeout_s``, is
+replaced by a new actor restored to its last resume state, which collects the same share again
+with the same weights: the run's result is unchanged. docs/scaling.md has the figures and the
+failure handling in detail.
 """
 
 from __future__ import annotations
@@ -47,12 +26,15 @@ import socket
 import threading
 import time
 import warnings
-from typing import Any
 
 import numpy as np
 import torch
 
+from acppo.algorithm import EnvSpec
 from acppo.config import TrainConfig
+from acppo.envs import make_env
+from acppo.registry import build_model
+from acppo.rollout import Rollout
 from acppo.storage import Batch
 
 RAY_EXTRA = "pip install 'acppo[ray]'"
@@ -164,22 +146,23 @@ def connect(address: str | None) -> bool:
 
 
 class RolloutWorker:
-    """One rollout worker (run as a Ray actor): a :class:`~acppo.trainer.Trainer` of ``cfg``
-    used only for its env, model copy, generator and ``collect()``."""
+    """One rollout worker (run as a Ray actor): a :class:`~acppo.rollout.Rollout` of its own
+    env and a copy of the model."""
 
     def __init__(self, cfg: TrainConfig, worker: int, state: dict | None = None) -> None:
-        from acppo.trainer import Trainer
-
         self.cfg, self.worker = cfg, worker
-        # Builds make_env(cfg), the model and sets torch's thread count; writes nothing.
-        self.collector = Trainer(cfg)
-        self.collector.generator = torch.Generator().manual_seed(worker_seed(cfg.seed, worker))
+        torch.set_num_threads(cfg.torch_threads)
+        env = make_env(cfg)
+        spec = EnvSpec.from_env(env)
+        generator = torch.Generator().manual_seed(worker_seed(cfg.seed, worker))
+        self.rollout = Rollout(cfg, env, build_model(cfg, spec), spec, generator)
         if state is None:
-            c = self.collector
-            obs, _ = c.env.reset(seed=cfg.seed + worker * cfg.num_envs)
-            c._obs, c._state = c._padded(obs), c._env_state()
+            self.rollout.reset(self._seed())
         else:
             self.set_state(state)
+
+    def _seed(self) -> int:
+        return self.cfg.seed + self.worker * self.cfg.num_envs
 
     def pid(self) -> int:
         return os.getpid()
@@ -188,51 +171,39 @@ class RolloutWorker:
         """Where this worker is: enough for a fresh worker to continue bit-identically (for
         envs that can save their state: every mamujoco_pz vector env, and the generic adapter
         over instances that pickle)."""
-        from acppo.trainer import env_state
-
-        c = self.collector
-        env, unsaved = env_state(c.env)
-        return {
-            "worker": self.worker,
-            "env": env,
-            "env_unsaved": unsaved,
-            "generator": c.generator.get_state(),
-            "obs": c._obs.clone(),
-            "state": c._state.clone(),
-        }
+        return {"worker": self.worker, **self.rollout.get_state()}
 
     def set_state(self, state: dict) -> None:
-        c = self.collector
         if state["worker"] != self.worker:
             raise ValueError(f"state of worker {state['worker']} given to worker {self.worker}")
-        c.generator.set_state(state["generator"])
         if state["env"] is not None:
-            c.env.set_state(state["env"])
-            c._obs, c._state = state["obs"].clone(), state["state"].clone()
+            self.rollout.set_state(
+                {**state, "obs": state["obs"].clone(), "state": state["state"].clone()}
+            )
             return
+        self.rollout.generator.set_state(state["generator"])
         # An env that cannot save its state (no get_state, or instances that do not pickle)
         # can only start afresh: exact for stateless one-step games, not in general.
-        reason = state.get("env_unsaved") or f"{type(c.env).__name__} has no get_state"
+        reason = state.get("env_unsaved") or f"{type(self.rollout.env).__name__} has no get_state"
         warnings.warn(
             f"rollout worker {self.worker}: its env's state was not saved ({reason}), so it is "
             "reset instead of restored (exact only if its episodes do not carry state)",
             RuntimeWarning,
             stacklevel=2,
         )
-        obs, _ = c.env.reset(seed=self.cfg.seed + self.worker * self.cfg.num_envs)
-        c._obs, c._state = c._padded(obs), c._env_state()
+        self.rollout.reset(self._seed())
 
     def collect(self, weights: dict[str, torch.Tensor]) -> tuple[Batch, list[float], dict, dict]:
-        """One ``Trainer.collect`` with ``weights``: (batch, finished returns, integer-buffer
+        """One ``Rollout.collect`` with ``weights``: (batch, finished returns, integer-buffer
         changes, the resume state after it)."""
-        model = self.collector.model
+        model = self.rollout.model
         model.load_state_dict(weights)
         counters = {
             name: buf.clone()
             for name, buf in model.named_buffers()
             if not buf.is_floating_point() and not buf.is_complex() and buf.dtype != torch.bool
         }
-        batch, finished = self.collector.collect()
+        batch, finished = self.rollout.collect()
         buffers = dict(model.named_buffers())
         changes = {
             name: buffers[name] - before
@@ -284,11 +255,9 @@ def _remaining(deadline: float | None) -> float | None:
 
 class RayRollouts:
     """``cfg.workers`` Ray actors collecting one iteration's batch together (see the module
-    docstring). ``trainer`` is the learner's :class:`~acppo.trainer.Trainer` (its config and
-    model); ``state`` a previous :meth:`get_state` (from a checkpoint) to continue from."""
+    docstring); ``state`` a previous :meth:`get_state` (from a checkpoint) to continue from."""
 
-    def __init__(self, trainer: Any, state: dict | None = None) -> None:
-        cfg = trainer.cfg
+    def __init__(self, cfg: TrainConfig, state: dict | None = None) -> None:
         self.cfg = cfg
         self.num_workers = cfg.workers
         if state is not None:

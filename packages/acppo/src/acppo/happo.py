@@ -15,23 +15,28 @@ separate networks with their own optimizers (:class:`acppo.ppo.PerAgentActors`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Literal
 
 import torch
 
 from acppo.algorithm import gradient_step, minibatches
-from acppo.ippo import TASK_DEFAULTS, baseline_presets
-from acppo.ppo import BaselineConfig, PPOAlgorithm, clipped_surrogate, ratio_metrics
+from acppo.config import OnPolicyConfig
+from acppo.policy import ppo_loss, ratio_metrics
+from acppo.ppo import BaselineConfig, PPOAlgorithm, baseline_presets
 from acppo.storage import Batch
 
-__all__ = ["HAPPO", "PRESETS", "TASK_DEFAULTS", "HAPPOConfig", "update_factor"]
+__all__ = ["HAPPO", "PRESETS", "HAPPOConfig", "check_heterogeneous", "update_factor"]
+
+
+def check_heterogeneous(cfg: OnPolicyConfig) -> None:
+    """Sequential updates need one actor per agent: ValueError if ``cfg.shared``."""
+    if getattr(cfg, "shared", False):
+        raise ValueError(f"shared must be False for {cfg.algo} (sequential updates)")
 
 
 @dataclass
 class HAPPOConfig(BaselineConfig):
     """A HAPPO run."""
-
-    ALGOS: ClassVar[tuple[str, ...]] = ("happo",)
 
     algo: Literal["happo"] = "happo"
     """happo."""
@@ -40,9 +45,11 @@ class HAPPOConfig(BaselineConfig):
 
     def validate(self) -> HAPPOConfig:
         super().validate()
-        if self.shared:
-            raise ValueError(f"shared must be False for {self.algo} (sequential updates)")
+        check_heterogeneous(self)
         return self
+
+
+PRESETS = baseline_presets(HAPPOConfig)
 
 
 @torch.no_grad()
@@ -56,6 +63,8 @@ def update_factor(
 class HAPPO(PPOAlgorithm):
     """Sequential clipped updates with the product of earlier agents' ratios (module docs)."""
 
+    config_class = HAPPOConfig
+    presets = PRESETS
     centralised_critic = True
     per_agent_actors = True
 
@@ -66,35 +75,68 @@ class HAPPO(PPOAlgorithm):
         order: torch.Tensor,
         generator: torch.Generator,
     ) -> dict:
-        cfg = self.cfg
+        metrics, _ = self.sequential_update(batch, advantages, order, generator)
+        return metrics
+
+    def sequential_update(
+        self,
+        batch: Batch,
+        advantages: torch.Tensor,
+        order: torch.Tensor,
+        generator: torch.Generator,
+    ) -> tuple[dict, list[torch.Tensor]]:
+        """Update the agents one after the other in ``order``, each with the factor of those
+        updated before it; returns the metrics and the factor each agent saw, in order."""
         factor = torch.ones(len(batch))
-        self.last_factors: list[torch.Tensor] = []  # factor each agent saw (tests, metrics)
-        ratios = []
+        seen, infos, ratios = [], [], []
         for i in order.tolist():
-            self.last_factors.append(factor)
-            actor, opt = self.actor[i], self.actor_opts[i]
+            seen.append(factor)
             old = batch.log_probs[:, i]
-            for _ in range(cfg.ppo_epochs):
-                for idx in minibatches(len(batch), cfg.num_minibatches, generator):
-                    log_prob, entropy = self.agent_log_prob_entropy(
-                        i, batch.obs[idx], batch.actions[idx]
-                    )
-                    ratio = torch.exp(log_prob - old[idx])
-                    surrogate = clipped_surrogate(ratio, advantages[idx, i], cfg.clip_eps)
-                    policy_loss = -(factor[idx] * surrogate).mean()
-                    loss = policy_loss - cfg.entropy_coef * entropy.mean()
-                    gradient_step(opt, actor, loss, cfg.max_grad_norm)
+            info = self.agent_step(i, batch, advantages[:, i], factor, generator)
+            infos.append({"agent": i, **info})
             with torch.no_grad():
                 new, _ = self.agent_log_prob_entropy(i, batch.obs, batch.actions)
             ratios.append(torch.exp(new - old))
             factor = update_factor(factor, new, old)
-        return {
-            "losses/policy_loss": policy_loss.item(),
-            "losses/entropy": entropy.mean().item(),
+        metrics = {
+            **self.step_metrics(infos, torch.stack(ratios, -1)),
             "charts/factor_mean": float(factor.mean()),
             "charts/factor_max": float(factor.max()),
-            **ratio_metrics(torch.stack(ratios, -1), cfg.clip_eps),
         }
+        return metrics, seen
 
+    def agent_step(
+        self,
+        i: int,
+        batch: Batch,
+        advantages: torch.Tensor,
+        factor: torch.Tensor,
+        generator: torch.Generator,
+    ) -> dict:
+        """Agent ``i``'s PPO epochs on ``factor * clipped surrogate``."""
+        cfg = self.cfg
+        actor, opt, old = self.actor[i], self.actor_opts[i], batch.log_probs[:, i]
+        for _ in range(cfg.ppo_epochs):
+            for idx in minibatches(len(batch), cfg.num_minibatches, generator):
+                log_prob, entropy = self.agent_log_prob_entropy(
+                    i, batch.obs[idx], batch.actions[idx]
+                )
+                loss, policy_loss, _ = ppo_loss(
+                    log_prob,
+                    old[idx],
+                    advantages[idx],
+                    entropy,
+                    cfg.clip_eps,
+                    cfg.entropy_coef,
+                    weights=factor[idx],
+                )
+                gradient_step(opt, actor, loss, cfg.max_grad_norm)
+        return {"policy_loss": policy_loss, "entropy": entropy}
 
-PRESETS = baseline_presets(HAPPOConfig)
+    def step_metrics(self, infos: list[dict], ratios: torch.Tensor) -> dict:
+        """Metrics of an iteration's agent steps (the last agent's losses)."""
+        return {
+            "losses/policy_loss": infos[-1]["policy_loss"].item(),
+            "losses/entropy": infos[-1]["entropy"].mean().item(),
+            **ratio_metrics(ratios, self.cfg.clip_eps),
+        }

@@ -21,21 +21,21 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Literal
 
 import torch
-from torch.nn.utils import parameters_to_vector, vector_to_parameters
+from torch.nn.utils import parameters_to_vector
 
-from acppo.config import check_positive_floats, check_positive_ints
-from acppo.happo import HAPPO, HAPPOConfig, update_factor
-from acppo.ippo import TASK_DEFAULTS, baseline_presets
+from acppo.config import OnPolicyConfig, check_positive_floats, check_positive_ints
+from acppo.happo import HAPPO, check_heterogeneous
 from acppo.networks import GaussianActor
+from acppo.policy import masked_log_prob
+from acppo.ppo import baseline_presets
 from acppo.storage import Batch
 
 __all__ = [
     "HATRPO",
     "PRESETS",
-    "TASK_DEFAULTS",
     "HATRPOConfig",
     "conjugate_gradient",
     "gaussian_kl",
@@ -46,11 +46,10 @@ log = logging.getLogger(__name__)
 
 
 @dataclass
-class HATRPOConfig(HAPPOConfig):
-    """A HATRPO run (``actor_lr``, ``ppo_epochs``, ``clip_eps`` and ``entropy_coef`` are unused:
-    the actor step is the trust-region step)."""
-
-    ALGOS: ClassVar[tuple[str, ...]] = ("hatrpo",)
+class HATRPOConfig(OnPolicyConfig):
+    """A HATRPO run: one actor per agent, each moved by a trust-region step (so no actor
+    learning rate, policy epochs or entropy bonus; ``clip_eps`` is the critic's value
+    clipping range)."""
 
     algo: Literal["hatrpo"] = "hatrpo"
     """hatrpo."""
@@ -69,6 +68,7 @@ class HATRPOConfig(HAPPOConfig):
 
     def validate(self) -> HATRPOConfig:
         super().validate()
+        check_heterogeneous(self)
         check_positive_floats(self, ("kl_threshold", "cg_damping"))
         check_positive_ints(self, ("cg_iters", "line_search_steps"))
         for name in ("accept_ratio", "backtrack_coef"):
@@ -114,6 +114,17 @@ def gaussian_kl(
     return (kl * mask).sum(-1).mean()
 
 
+@torch.no_grad()
+def copy_into(vector: torch.Tensor, params: list[torch.Tensor]) -> None:
+    """Write ``vector`` into ``params`` in place (``vector_to_parameters`` would instead make
+    them views of ``vector``, whose alignment can change a matmul's rounding, so a resumed run,
+    whose parameters have storage of their own, would drift from the uninterrupted one)."""
+    offset = 0
+    for p in params:
+        p.copy_(vector[offset : offset + p.numel()].view_as(p))
+        offset += p.numel()
+
+
 def trust_region_step(
     actor: GaussianActor,
     obs: torch.Tensor,
@@ -132,8 +143,7 @@ def trust_region_step(
         old_mean, old_std = actor.mean(obs), actor.std().expand_as(actions)
 
     def surrogate() -> torch.Tensor:
-        dist = actor.distribution(obs)
-        log_prob = (dist.log_prob(actions) * mask).sum(-1)
+        log_prob = masked_log_prob(actor.distribution(obs), actions, mask)
         return (torch.exp(log_prob - old_log_prob) * weights).mean()
 
     def kl() -> torch.Tensor:
@@ -161,7 +171,7 @@ def trust_region_step(
     fraction = 1.0
     with torch.no_grad():
         for k in range(cfg.line_search_steps):
-            vector_to_parameters(old_params + fraction * full_step, params)
+            copy_into(old_params + fraction * full_step, params)
             improvement = surrogate() - old_loss
             new_kl = kl()
             result["steps"] = float(k + 1)
@@ -175,57 +185,51 @@ def trust_region_step(
                 result.update(accepted=1.0, kl=float(new_kl), improvement=float(improvement))
                 return result
             fraction *= cfg.backtrack_coef
-        vector_to_parameters(old_params, params)
+        copy_into(old_params, params)
     return result
+
+
+# The trust-region step has no learning rate or epochs; both presets keep Table 2's
+# kl_threshold 5e-3 and accept_ratio 0.5.
+PRESETS = baseline_presets(HATRPOConfig)
 
 
 class HATRPO(HAPPO):
     """Sequential trust-region updates with the product of earlier agents' ratios."""
 
-    def policy_update(
+    config_class = HATRPOConfig
+    presets = PRESETS
+
+    def actor_optimizers(self) -> list[torch.optim.Optimizer]:
+        return []  # the trust-region step uses no optimizer
+
+    def agent_step(
         self,
+        i: int,
         batch: Batch,
         advantages: torch.Tensor,
-        order: torch.Tensor,
+        factor: torch.Tensor,
         generator: torch.Generator,
     ) -> dict:
-        cfg = self.cfg
-        factor = torch.ones(len(batch))
-        self.last_factors = []
-        accepted, kls, rejected_agents = [], [], []
-        for i in order.tolist():
-            self.last_factors.append(factor)
-            old = batch.log_probs[:, i]
-            info = trust_region_step(
-                self.actor[i],
-                batch.obs[:, i],
-                batch.actions[:, i],
-                self.act_mask[i],
-                factor * advantages[:, i],
-                old,
-                cfg,
-            )
-            accepted.append(info["accepted"])
-            kls.append(info["kl"])
-            if not info["accepted"]:
-                rejected_agents.append(i)
-            with torch.no_grad():
-                new, _ = self.agent_log_prob_entropy(i, batch.obs, batch.actions)
-            factor = update_factor(factor, new, old)
-        if rejected_agents:
-            log.info("HATRPO line search rejected the step of agents %s", rejected_agents)
+        """Agent ``i``'s trust-region step on ``E[r_i * factor * A]``."""
+        del generator  # full-batch step
+        return trust_region_step(
+            self.actor[i],
+            batch.obs[:, i],
+            batch.actions[:, i],
+            self.act_mask[i],
+            factor * advantages,
+            batch.log_probs[:, i],
+            self.cfg,
+        )
+
+    def step_metrics(self, infos: list[dict], ratios: torch.Tensor) -> dict:
+        del ratios
+        rejected = [info["agent"] for info in infos if not info["accepted"]]
+        if rejected:
+            log.info("HATRPO line search rejected the step of agents %s", rejected)
         return {
-            "charts/linesearch_rejected": float(len(rejected_agents)),
-            "charts/linesearch_accept_rate": sum(accepted) / len(accepted),
-            "losses/kl": sum(kls) / len(kls),
-            "charts/factor_mean": float(factor.mean()),
-            "charts/factor_max": float(factor.max()),
+            "charts/linesearch_rejected": float(len(rejected)),
+            "charts/linesearch_accept_rate": sum(x["accepted"] for x in infos) / len(infos),
+            "losses/kl": sum(x["kl"] for x in infos) / len(infos),
         }
-
-    def optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        return {"critic": self.critic_opt}  # the actors' steps use no optimizer state
-
-
-# The trust-region step has no learning rate or epochs (those fields are unused); both presets keep
-# Table 2's kl_threshold 5e-3 and accept_ratio 0.5.
-PRESETS = baseline_presets(HATRPOConfig)

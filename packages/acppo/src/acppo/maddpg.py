@@ -1,60 +1,18 @@
 """MADDPG (Lowe et al. 2017) for cooperative continuous control, as HARL runs it on MaMuJoCo.
 
-Every agent ``i`` has a deterministic actor ``mu_i(o_i)`` (its local observation); one
-centralised critic ``Q(s, a_1, ..., a_n)`` on the env state and the joint action serves all
-agents. Each iteration, the trainer's rollout (``num_envs x rollout_length`` transitions) goes
-into a replay buffer, then ``updates_per_iteration`` gradient steps each sample a mini-batch
-``(s, o, a, r, term, s', o')`` from the buffer and do:
+Every agent ``i`` has a deterministic actor ``mu_i(o_i)``; one centralised critic
+``Q(s, a_1, ..., a_n)`` on the env state and the joint action serves all agents (the reward is a
+team reward). Each iteration the rollout goes into a replay buffer, then
+``updates_per_iteration`` gradient steps each sample a mini-batch and do:
 
-- critic (the TD error of Lowe et al., eq. 6):
-  ``L(phi) = mean (Q_phi(s, a) - y)^2``,
-  ``y = r + gamma (1 - term) Q_phi'(s', mu'_1(o'_1), ..., mu'_n(o'_n))``;
-- actors, every ``policy_delay`` critic steps (the deterministic policy gradient, eq. 5):
-  ``grad_theta_i J = mean grad_theta_i mu_i(o_i) grad_{a_i} Q_phi(s, a_1, .., mu_i(o_i), .., a_n)``,
-  where the other agents' actions ``a_k`` (``k != i``) are the ones in the buffer;
-- targets by Polyak averaging, ``theta' <- tau theta + (1 - tau) theta'``
-  (:func:`polyak_update`), for the actors and the critic, after each actor step.
+- critic: ``mean (Q(s, a) - y)^2`` with ``y = r + gamma (1 - term) Q'(s', mu'(o'))``;
+- actors, every ``policy_delay`` critic steps: ``-sum_i mean Q(s, a_1, .., mu_i(o_i), .., a_n)``
+  (the other agents' actions from the buffer), all agents in one pass;
+- targets by Polyak averaging after each actor step.
 
-What is centralised: only the critic (the state and every agent's action, in training).
-Acting needs only ``o_i``.
-
-Choices made (and why):
-
-- **One critic, not one per agent.** Lowe et al. give agent ``i`` its own ``Q_i`` trained on its
-  own reward. MaMuJoCo's reward is a shared team reward, so every ``Q_i`` would regress onto the
-  same target; like HARL we keep one ``Q(s, a)``. Its input is the env state (the v5 observation
-  of the robot, HARL's "EP" state) instead of the concatenated observations, and the joint action
-  is the concatenation of every agent's *real* action entries (padding dropped).
-- **All agents' actor losses at once.** For each sample we build ``n`` joint actions, the
-  ``i``-th with agent ``i``'s entry replaced by ``mu_i(o_i)`` and the rest from the buffer
-  (``[B, n, n, act_dim]``), evaluate the critic on all of them in one pass, and minimise
-  ``-sum_i mean_B Q(s, a^(i))``: one backward, one optimizer step for every actor (shared or
-  heterogeneous weights). Agent ``i``'s action enters only its own term, so with one actor per
-  agent this is exactly ``n`` MADDPG actor steps done at once (Adam is elementwise; only the
-  gradient-norm clip is joint), and with a shared actor it is the sum of the agents' policy
-  gradients. HARL loops over agents instead; the critic does not change in between either way.
-- **Bounded actions.** Actors end in ``tanh``, mapped affinely onto each agent's action box:
-  ``a = mid + half * tanh(.)`` with ``mid = (high + low) / 2``, ``half = (high - low) / 2``.
-  Padded action entries are 0 (``act_mask``).
-- **Exploration.** Gaussian noise with std ``exploration_noise * half`` (the noise is in units of
-  the half-range, so 0.1 is 0.1 for a ``[-1, 1]`` box; HARL's ``expl_noise``), then clipped into
-  the box. During the first ``warmup_steps`` env steps (counted over all envs by the model itself,
-  ``env_steps``, a buffer saved with the state dict) actions are uniform in the box and no update
-  is made. ``act(..., deterministic=True)`` (evaluation) always uses the actor and counts nothing.
-- **Bootstrapping.** ``term`` is the env's termination only: a truncated (time-limit) step
-  bootstraps from ``Q'`` of its final observation (the trainer stores the final observation, not
-  the next episode's first, in ``next_obs``/``next_states``).
-- **Update-to-data ratio.** ``updates_per_iteration`` defaults to ``rollout_length``: one gradient
-  step per vector-env step, HARL's ``update_per_train = 1`` (HARL: ``train_interval`` steps of 10
-  envs, then ``train_interval`` updates).
-- Plain MSE critic loss (HARL uses Huber with delta 10 and value normalisation), Adam for both,
-  gradient norms clipped at ``max_grad_norm`` by :func:`acppo.algorithm.gradient_step`, which
-  also stops the run on a non-finite loss. n-step returns are not implemented: the trainer hands
-  over one-step transitions and n-step targets would need the buffer to keep episode order across
-  iterations and envs.
-- The replay buffer (:class:`ReplayBuffer`) is preallocated at construction (after a check that
-  it fits in the available memory) and saved in ``extra_state`` (filled rows and pointer), so a
-  resumed run is exact.
+Actions are ``mid + half * tanh(.)`` in each agent's box, explored with Gaussian noise in units
+of the half-range after a uniform warm-up; a truncated step bootstraps from its final
+observation. The reasons for each choice are in docs/algorithms/baselines.md (MADDPG).
 """
 
 from __future__ import annotations
@@ -63,7 +21,7 @@ import copy
 import math
 import os
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Literal
 
 import torch
 from torch import nn
@@ -76,7 +34,6 @@ from acppo.storage import Batch
 __all__ = [
     "MADDPG",
     "PRESETS",
-    "TASK_DEFAULTS",
     "MADDPGConfig",
     "ReplayBuffer",
     "available_memory_bytes",
@@ -92,8 +49,6 @@ __all__ = [
 @dataclass
 class MADDPGConfig(TrainConfig):
     """A MADDPG run. The field defaults are the ``paper`` preset (see :data:`PRESETS`)."""
-
-    ALGOS: ClassVar[tuple[str, ...]] = ("maddpg",)
 
     algo: Literal["maddpg"] = "maddpg"
     """The algorithm (MADDPG: deterministic actors, one centralised Q critic, replay buffer)."""
@@ -165,12 +120,9 @@ PRESETS: dict[str, MADDPGConfig] = {
     # 5e-4, critic lr 1e-3, tau 0.005, noise 0.1, buffer 1e6, batch 1000, 10k warm-up steps,
     # one update per vector-env step every 50 steps, one actor per agent).
     "paper": MADDPGConfig(),
-    # Learns on HalfCheetah 2x3 within 100k env steps in ~4-5 minutes on 2 shared cores
-    # (tests/acppo/test_maddpg.py; deterministic return at 100k: seed 1 -0.2 -> 966, seed 2
-    # -0.2 -> 767; 6x1 seed 1 -0.2 -> 406, still climbing). On CPU
-    # the update, not the physics, is the bottleneck, so: HARL's MADDPG width (128 x 2; 256 x 2
-    # costs ~2x per update), 8 envs (one gradient step per 8 transitions), batches of 256, a
-    # shorter warm-up (5k steps), and a faster actor (1e-3).
+    # Learns on HalfCheetah 2x3 within 100k env steps on 2 cores, where the update is the
+    # bottleneck: HARL's MADDPG width, 8 envs, batches of 256, a shorter warm-up, a faster actor
+    # (docs/algorithms/baselines.md has the measurements).
     "tuned": MADDPGConfig(
         hidden_sizes=(128, 128),
         actor_lr=1e-3,
@@ -182,11 +134,7 @@ PRESETS: dict[str, MADDPGConfig] = {
         rollout_length=50,
     ),
 }
-"""``paper`` and ``tuned`` presets (``acppo.config.preset(name, algo="maddpg")``)."""
-
-TASK_DEFAULTS: dict[str, dict[str, object]] = {}
-"""Per-task overrides of the ``tuned`` preset, keyed by ``env`` (none yet)."""
-
+"""``paper`` and ``tuned`` presets (``acppo.registry.preset(name, algo="maddpg")``)."""
 
 # --------------------------------------------------------------------------------------------
 # building blocks
@@ -350,6 +298,8 @@ class MADDPG(Algorithm):
         spec: The env's padded sizes, action masks and boxes.
     """
 
+    config_class = MADDPGConfig
+    presets = PRESETS
     on_policy = False
 
     def __init__(self, cfg: MADDPGConfig, spec: EnvSpec) -> None:

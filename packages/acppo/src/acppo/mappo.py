@@ -10,28 +10,27 @@ each agent its own actor, updated together).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Literal
 
-from acppo.ippo import TASK_DEFAULTS, baseline_presets
-from acppo.ppo import BaselineConfig, PPOAlgorithm
+from acppo.ppo import BaselineConfig, PPOAlgorithm, baseline_presets
 
-__all__ = ["MAPPO", "PRESETS", "TASK_DEFAULTS", "MAPPOConfig"]
+__all__ = ["MAPPO", "PRESETS", "MAPPOConfig"]
 
 
 @dataclass
 class MAPPOConfig(BaselineConfig):
     """A MAPPO run."""
 
-    ALGOS: ClassVar[tuple[str, ...]] = ("mappo",)
-
     algo: Literal["mappo"] = "mappo"
     """mappo."""
+
+
+PRESETS = baseline_presets(MAPPOConfig)
 
 
 class MAPPO(PPOAlgorithm):
     """PPO with a centralised critic (see the module docstring)."""
 
+    config_class = MAPPOConfig
+    presets = PRESETS
     centralised_critic = True
-
-
-PRESETS = baseline_presets(MAPPOConfig)

@@ -115,7 +115,7 @@ class BatchedLinear(nn.Module):
 
     ``y[..., k, :] = x[..., k, :] @ weight[k] + bias[k]``: agent ``k``'s layer is
     ``nn.Linear(in_features, out_features)`` with ``weight = self.weight[k].T`` and
-    ``bias = self.bias[k]`` (see :meth:`agent_linear`).
+    ``bias = self.bias[k]``.
 
     Args:
         n_agents: number of independent layers.
@@ -151,14 +151,6 @@ class BatchedLinear(nn.Module):
         xa = x.movedim(-2, 0).reshape(self.n_agents, -1, self.in_features)
         y = torch.baddbmm(self.bias.unsqueeze(1), xa, self.weight)
         return y.reshape(self.n_agents, *lead, self.out_features).movedim(0, -2)
-
-    def agent_linear(self, k: int) -> nn.Linear:
-        """A standalone ``nn.Linear`` copy of agent ``k``'s layer (no shared storage)."""
-        layer = nn.Linear(self.in_features, self.out_features)
-        with torch.no_grad():
-            layer.weight.copy_(self.weight[k].T)
-            layer.bias.copy_(self.bias[k])
-        return layer.to(self.weight.device, self.weight.dtype)
 
     def extra_repr(self) -> str:
         return f"n_agents={self.n_agents}, in={self.in_features}, out={self.out_features}"
@@ -342,26 +334,11 @@ class GaussianActor(nn.Module):
 
     def distribution(self, obs: torch.Tensor) -> Normal:
         """``Normal(mean, std)`` with independent action dims (batch shape includes act_dim;
-        use :meth:`log_prob` / :meth:`entropy` for the sums over it)."""
+        :func:`acppo.policy.masked_log_prob_entropy` sums over the real ones)."""
         mean = self.body(obs)
         # validate_args=False: the std is positive by construction; the checks cost ~10% of an
         # update of small networks.
         return Normal(mean, self.std().expand_as(mean), validate_args=False)
-
-    def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """``log pi(a | o)`` summed over action dims: ``[..., (n_agents)]``."""
-        return self.distribution(obs).log_prob(actions).sum(-1)
-
-    def entropy(self, obs: torch.Tensor) -> torch.Tensor:
-        """Entropy summed over action dims: ``[..., (n_agents)]``."""
-        return self.distribution(obs).entropy().sum(-1)
-
-    def evaluate(
-        self, obs: torch.Tensor, actions: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(log_prob, entropy)`` from one forward pass (the PPO update needs both)."""
-        dist = self.distribution(obs)
-        return dist.log_prob(actions).sum(-1), dist.entropy().sum(-1)
 
 
 class ValueNet(nn.Module):

@@ -1,5 +1,5 @@
-"""The PPO family's shared parts: config, actors, critics and the clipped update (IPPO, MAPPO,
-HAPPO, HATRPO build on it).
+"""The PPO baselines' shared parts: their config, presets, actors, critics and the update (IPPO,
+MAPPO, HAPPO, HATRPO build on it).
 
 :class:`PPOAlgorithm` holds Gaussian actors and a critic and runs, per iteration,
 
@@ -10,8 +10,8 @@ HAPPO, HATRPO build on it).
 Actors are either one network for all agents (``shared``, with a one-hot agent id) or one network
 per agent. PPO updates all agents' networks together, so the per-agent networks live stacked in
 batched layers (one optimizer). HAPPO and HATRPO update one agent at a time, so they hold a list of
-single-agent actors with an optimizer each (:class:`PerAgentActors`): with stacked weights, Adam's
-momentum would keep moving the agents that are not being updated.
+single-agent actors (:class:`PerAgentActors`), each with its own optimizer where it has one: with
+stacked weights, Adam's momentum would keep moving the agents that are not being updated.
 
 The critic is local ``V_i(o_i)`` (IPPO) or centralised ``V(s)`` on the global state (MAPPO, HAPPO,
 HATRPO); either way ``value()`` returns ``[N, A]`` (``V(s)`` repeated over agents), and all agents
@@ -20,25 +20,31 @@ share the team advantage.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import ClassVar
 
 import torch
 from torch import nn
 
-from acppo.acppo import sample_gaussian
 from acppo.algorithm import Algorithm, EnvSpec, gradient_step, make_optimizer, minibatches
-from acppo.config import PPOConfig, check_positive_floats
+from acppo.config import TASK_DEFAULTS, TUNED_FIELDS, OnPolicyConfig, PPOConfig
 from acppo.networks import GaussianActor, ValueNet
 from acppo.normalization import ValueNorm
+from acppo.policy import (
+    critic_loss,
+    masked_log_prob_entropy,
+    ppo_loss,
+    ratio_metrics,
+    sample_gaussian,
+)
 from acppo.storage import Batch
 
 __all__ = [
     "BaselineConfig",
     "PPOAlgorithm",
     "PerAgentActors",
-    "clipped_surrogate",
-    "value_loss",
+    "baseline_presets",
 ]
 
 
@@ -48,54 +54,26 @@ class BaselineConfig(PPOConfig):
 
     shared: bool = True
     """Parameter sharing: one actor (and local critic) for all agents, with a one-hot agent id."""
-    value_loss: Literal["huber", "mse"] = "huber"
-    """Critic loss (MAPPO: Huber)."""
-    huber_delta: float = 10.0
-    """Huber loss threshold (MAPPO: 10)."""
-    value_clip: bool = True
-    """Clip the new value predictions to ``old +- clip_eps`` (MAPPO's value clipping)."""
-
-    def validate(self) -> BaselineConfig:
-        super().validate()
-        check_positive_floats(self, ("huber_delta",))
-        return self
 
 
-def clipped_surrogate(
-    ratio: torch.Tensor, advantages: torch.Tensor, clip_eps: float
-) -> torch.Tensor:
-    """PPO's ``min(r A, clip(r, 1 - eps, 1 + eps) A)``, elementwise."""
-    clipped = torch.clamp(ratio, 1 - clip_eps, 1 + clip_eps)
-    return torch.minimum(ratio * advantages, clipped * advantages)
+def baseline_presets(config_class: type[OnPolicyConfig], **algo_fields) -> dict:
+    """``paper``: Tables 1-2 (actor lr 5e-6, 5 epochs, Adam, the common values); ``tuned``: the
+    family's :data:`acppo.config.TUNED_FIELDS` with Adam. Fields a config class does not have
+    (HATRPO has no actor lr or epochs) are left out."""
+    names = {f.name for f in dataclasses.fields(config_class)}
 
+    def own(fields: dict) -> dict:
+        return {k: v for k, v in fields.items() if k in names}
 
-def value_loss(
-    pred: torch.Tensor,
-    old: torch.Tensor,
-    target: torch.Tensor,
-    cfg: BaselineConfig,
-) -> torch.Tensor:
-    """MAPPO's critic loss: Huber (or squared) error, with value clipping the larger of the
-    clipped and unclipped errors."""
-
-    def error(x: torch.Tensor) -> torch.Tensor:
-        diff = target - x
-        if cfg.value_loss == "huber":
-            return nn.functional.huber_loss(x, target, reduction="none", delta=cfg.huber_delta)
-        return 0.5 * diff.square()
-
-    loss = error(pred)
-    if cfg.value_clip:
-        clipped = old + torch.clamp(pred - old, -cfg.clip_eps, cfg.clip_eps)
-        loss = torch.maximum(loss, error(clipped))
-    return loss.mean()
+    paper = config_class(**own(dict(actor_lr=5e-6, ppo_epochs=5, optimizer="adam")), **algo_fields)
+    return {"paper": paper, "tuned": dataclasses.replace(paper, **own(TUNED_FIELDS))}
 
 
 class PerAgentActors(nn.Module):
-    """One single-agent Gaussian actor per agent, each with its own optimizer (sequential
-    updates); ``mean``/``std`` give the ``[..., A, act_dim]`` stacks like a multi-agent actor."""
+    """One single-agent Gaussian actor per agent (sequential updates); ``mean``/``std`` give the
+    ``[..., A, act_dim]`` stacks like a multi-agent actor."""
 
-    def __init__(self, cfg: PPOConfig, spec: EnvSpec) -> None:
+    def __init__(self, cfg: OnPolicyConfig, spec: EnvSpec) -> None:
         super().__init__()
         self.actors = nn.ModuleList(
             GaussianActor(
@@ -127,23 +105,21 @@ class PPOAlgorithm(Algorithm):
     """Gaussian actors, a local or centralised critic, and the PPO update (see module docs).
 
     Subclasses set ``centralised_critic`` and ``per_agent_actors`` and may override
-    :meth:`policy_update`.
+    :meth:`policy_update` and :meth:`actor_optimizers`.
     """
+
+    task_defaults = TASK_DEFAULTS
 
     centralised_critic: ClassVar[bool] = True
     per_agent_actors: ClassVar[bool] = False
 
-    def __init__(self, cfg: BaselineConfig, spec: EnvSpec) -> None:
+    def __init__(self, cfg: OnPolicyConfig, spec: EnvSpec) -> None:
         super().__init__(cfg, spec)
         a = spec.n_agents
-        sharing = "shared" if cfg.shared else "heterogeneous"
+        sharing = "shared" if getattr(cfg, "shared", False) else "heterogeneous"
         net = dict(hidden_sizes=cfg.hidden_sizes, activation=cfg.activation)
         if self.per_agent_actors:
             self.actor = PerAgentActors(cfg, spec)
-            self.actor_opts = [
-                make_optimizer(cfg.optimizer, actor.parameters(), cfg.actor_lr)
-                for actor in self.actor.actors
-            ]
         else:
             self.actor = GaussianActor(
                 spec.obs_dim,
@@ -154,7 +130,7 @@ class PPOAlgorithm(Algorithm):
                 std_y_coef=cfg.std_y_coef,
                 **net,
             )
-            self.actor_opts = [make_optimizer(cfg.optimizer, self.actor.parameters(), cfg.actor_lr)]
+        self.actor_opts = self.actor_optimizers()
         if self.centralised_critic:
             self.critic = ValueNet(spec.state_dim, None, **net)
             norm_shape: tuple[int, ...] = ()
@@ -163,6 +139,12 @@ class PPOAlgorithm(Algorithm):
             norm_shape = (a,)
         self.value_norm = ValueNorm(norm_shape) if cfg.value_normalization else None
         self.critic_opt = make_optimizer(cfg.optimizer, self.critic.parameters(), cfg.critic_lr)
+
+    def actor_optimizers(self) -> list[torch.optim.Optimizer]:
+        """One optimizer per per-agent actor, or one for the multi-agent actor."""
+        cfg = self.cfg
+        actors = self.actor.actors if self.per_agent_actors else [self.actor]
+        return [make_optimizer(cfg.optimizer, a.parameters(), cfg.actor_lr) for a in actors]
 
     # -- acting ---------------------------------------------------------------------------------
 
@@ -188,8 +170,7 @@ class PPOAlgorithm(Algorithm):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Agent ``i``'s masked log-probability and entropy, ``[B]`` each (per-agent actors)."""
         dist = self.actor[i].distribution(obs[:, i])
-        mask = self.act_mask[i]
-        return (dist.log_prob(actions[:, i]) * mask).sum(-1), (dist.entropy() * mask).sum(-1)
+        return masked_log_prob_entropy(dist, actions[:, i], self.act_mask[i])
 
     def log_prob_entropy(
         self, obs: torch.Tensor, actions: torch.Tensor
@@ -198,9 +179,7 @@ class PPOAlgorithm(Algorithm):
         if self.per_agent_actors:
             pairs = [self.agent_log_prob_entropy(i, obs, actions) for i in range(self.n_agents)]
             return torch.stack([p[0] for p in pairs], -1), torch.stack([p[1] for p in pairs], -1)
-        dist = self.actor.distribution(obs)
-        mask = self.act_mask
-        return (dist.log_prob(actions) * mask).sum(-1), (dist.entropy() * mask).sum(-1)
+        return masked_log_prob_entropy(self.actor.distribution(obs), actions, self.act_mask)
 
     # -- the update -----------------------------------------------------------------------------
 
@@ -228,7 +207,7 @@ class PPOAlgorithm(Algorithm):
         for _ in range(cfg.critic_epochs):
             for idx in minibatches(len(batch), cfg.num_minibatches, generator):
                 pred = self._critic_out(batch.obs[idx], batch.states[idx])
-                loss = value_loss(pred, old[idx], targets[idx], cfg)
+                loss = critic_loss(cfg, pred, old[idx], targets[idx])
                 gradient_step(self.critic_opt, self.critic, loss, cfg.max_grad_norm)
         return {"losses/value_loss": loss.item()}
 
@@ -244,9 +223,14 @@ class PPOAlgorithm(Algorithm):
         for _ in range(cfg.ppo_epochs):
             for idx in minibatches(len(batch), cfg.num_minibatches, generator):
                 log_prob, entropy = self.log_prob_entropy(batch.obs[idx], batch.actions[idx])
-                ratio = torch.exp(log_prob - batch.log_probs[idx])
-                policy_loss = -clipped_surrogate(ratio, advantages[idx], cfg.clip_eps).mean()
-                loss = policy_loss - cfg.entropy_coef * entropy.mean()
+                loss, policy_loss, ratio = ppo_loss(
+                    log_prob,
+                    batch.log_probs[idx],
+                    advantages[idx],
+                    entropy,
+                    cfg.clip_eps,
+                    cfg.entropy_coef,
+                )
                 gradient_step(self.actor_opts[0], self.actor, loss, cfg.max_grad_norm)
         return {
             "losses/policy_loss": policy_loss.item(),
@@ -257,12 +241,3 @@ class PPOAlgorithm(Algorithm):
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         opts = {f"actor{i}": opt for i, opt in enumerate(self.actor_opts)}
         return {**opts, "critic": self.critic_opt}
-
-
-@torch.no_grad()
-def ratio_metrics(ratio: torch.Tensor, clip_eps: float) -> dict[str, float]:
-    """CleanRL's approximate KL ``E[(r - 1) - log r]`` and clip fraction."""
-    return {
-        "losses/approx_kl": float(((ratio - 1) - torch.log(ratio)).mean()),
-        "losses/clipfrac": float(((ratio - 1).abs() > clip_eps).float().mean()),
-    }

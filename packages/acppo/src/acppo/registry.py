@@ -1,55 +1,54 @@
 """The algorithm registry: ``--algo`` name -> model class, config class and presets.
 
-Entries name their module and attributes as strings and import them on first use, so an
-algorithm's module (and its dependencies) loads only when it is selected. Every algorithm module
-exports its model class, its config class, ``PRESETS`` (``{"paper": ..., "tuned": ...}``) and
-optionally ``TASK_DEFAULTS`` (per-task overrides of its tuned preset, keyed by ``env``).
+The registry lists model classes; each names its config class and presets
+(:class:`acppo.algorithm.Algorithm`'s ``config_class``, ``presets``, ``task_defaults``), and a
+config class names the algorithms it serves once, as the ``Literal`` of its ``algo`` field. So
+adding an algorithm is a module with those three and one line in :data:`MODELS`.
 """
 
 from __future__ import annotations
 
-import importlib
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-ACPPO_ALGOS = ("acppo-ps", "acppo-d", "acppo-ha")
+import torch
+
+from acppo.acppo import ACPPO
+from acppo.algorithm import Algorithm, EnvSpec
+from acppo.config import TrainConfig
+from acppo.happo import HAPPO
+from acppo.hatrpo import HATRPO
+from acppo.ippo import IPPO
+from acppo.maddpg import MADDPG
+from acppo.mappo import MAPPO
+
+MODELS: tuple[type[Algorithm], ...] = (ACPPO, IPPO, MAPPO, HAPPO, HATRPO, MADDPG)
+"""Every trainable algorithm's model class."""
 
 
 @dataclass(frozen=True)
 class AlgorithmSpec:
-    """Where an algorithm lives."""
+    """An algorithm: its ``--algo`` name and model class (which names config and presets)."""
 
     name: str
-    module: str
-    model: str
-    config: str
-    presets_attr: str = "PRESETS"
-    task_defaults_attr: str = "TASK_DEFAULTS"
+    model: type[Algorithm]
 
-    def _module(self):
-        return importlib.import_module(self.module)
+    def model_class(self) -> type[Algorithm]:
+        return self.model
 
-    def model_class(self) -> type:
-        return getattr(self._module(), self.model)
-
-    def config_class(self) -> type:
-        return getattr(self._module(), self.config)
+    def config_class(self) -> type[TrainConfig]:
+        return self.model.config_class
 
     def presets(self) -> dict[str, Any]:
-        return getattr(self._module(), self.presets_attr)
+        return self.model.presets
 
     def task_defaults(self) -> dict[str, dict[str, Any]]:
-        return getattr(self._module(), self.task_defaults_attr, {})
+        return self.model.task_defaults
 
 
 ALGORITHMS: dict[str, AlgorithmSpec] = {
-    # acppo.acppo re-exports ACPPOConfig, PRESETS and TASK_DEFAULTS from acppo.config.
-    **{name: AlgorithmSpec(name, "acppo.acppo", "ACPPO", "ACPPOConfig") for name in ACPPO_ALGOS},
-    "ippo": AlgorithmSpec("ippo", "acppo.ippo", "IPPO", "IPPOConfig"),
-    "mappo": AlgorithmSpec("mappo", "acppo.mappo", "MAPPO", "MAPPOConfig"),
-    "happo": AlgorithmSpec("happo", "acppo.happo", "HAPPO", "HAPPOConfig"),
-    "hatrpo": AlgorithmSpec("hatrpo", "acppo.hatrpo", "HATRPO", "HATRPOConfig"),
-    "maddpg": AlgorithmSpec("maddpg", "acppo.maddpg", "MADDPG", "MADDPGConfig"),
+    name: AlgorithmSpec(name, model) for model in MODELS for name in model.config_class.algos()
 }
 """Every trainable algorithm, keyed by its ``--algo`` name."""
 
@@ -62,4 +61,58 @@ def algorithm(name: str) -> AlgorithmSpec:
         raise ValueError(f"unknown algo {name!r}; available: {sorted(ALGORITHMS)}") from None
 
 
-__all__ = ["ALGORITHMS", "AlgorithmSpec", "algorithm"]
+def check_config(cfg: TrainConfig) -> AlgorithmSpec:
+    """Validate ``cfg`` (ValueError naming the bad field) and check it is its algorithm's
+    config class; returns the algorithm's entry."""
+    entry = algorithm(cfg.algo)
+    cfg.validate()
+    if not isinstance(cfg, entry.config_class()):
+        raise ValueError(
+            f"algo {cfg.algo!r} needs a {entry.config_class().__name__}, got a "
+            f"{type(cfg).__name__}; build it with acppo.registry.preset(..., algo={cfg.algo!r})"
+        )
+    return entry
+
+
+def build_model(cfg: TrainConfig, spec: EnvSpec) -> Algorithm:
+    """``cfg``'s algorithm for an env of ``spec``, its weights drawn from ``cfg.seed``."""
+    entry = check_config(cfg)
+    torch.manual_seed(cfg.seed)
+    return entry.model_class()(cfg, spec)
+
+
+def preset(name: str, **overrides: object) -> TrainConfig:
+    """A copy of preset ``name`` ("paper" or "tuned") of ``overrides["algo"]`` (default
+    ``acppo-ps``), with fields overridden.
+
+    For ``tuned``, the algorithm's per-task defaults for the requested ``env`` (the override,
+    else the preset's) are applied first, then ``overrides``.
+    """
+    spec = algorithm(str(overrides.get("algo", "acppo-ps")))
+    presets = spec.presets()
+    if name not in presets:
+        raise ValueError(f"unknown preset {name!r}; available: {sorted(presets)}")
+    base = dataclasses.replace(presets[name], algo=spec.name)
+    fields = {f.name for f in dataclasses.fields(base)}
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise ValueError(
+            f"{type(base).__name__} ({spec.name}) has no field(s) {unknown}; see --help"
+        )
+    if name == "tuned":
+        env = overrides.get("env", base.env)
+        task = spec.task_defaults().get(str(env), {})
+        # Per-task defaults of the family; fields this algorithm does not have do not apply.
+        overrides = {**{k: v for k, v in task.items() if k in fields}, **overrides}
+    return dataclasses.replace(base, **overrides)
+
+
+__all__ = [
+    "ALGORITHMS",
+    "MODELS",
+    "AlgorithmSpec",
+    "algorithm",
+    "build_model",
+    "check_config",
+    "preset",
+]
