@@ -336,12 +336,12 @@ def _last_iteration(directory: Path) -> int:
 def checkpointable(cfg) -> bool:
     """Whether the task's vector env can save its state in a checkpoint (else a run cannot be
     resumed mid-way, only restarted)."""
-    from acppo.envs import env_state, make_env
+    from acppo import envs
 
-    env = make_env(cfg, num_envs=1)
+    env = envs.make_env(cfg, num_envs=1)
     try:
         env.reset(seed=cfg.seed)
-        return env_state(env)[0] is not None
+        return envs.env_state(env)[0] is not None
     finally:
         getattr(env, "close", lambda: None)()
 

@@ -83,7 +83,7 @@ def test_acppo_layering():
     graph = import_graph("acppo")
     # The shared PPO base and the leaf policy layer know no algorithm variant.
     assert "acppo.acppo" not in graph["acppo.ppo"]
-    leaf = {"acppo.policy", "acppo.networks", "acppo.config", "acppo.storage", "acppo.gae"}
+    leaf = {"acppo.policy", "acppo.networks", "acppo.algorithm", "acppo.config", "acppo.storage"}
     for name in leaf:
         assert graph[name] <= leaf, (name, graph[name] - leaf)
     # Algorithms do not reach the run machinery.

@@ -266,9 +266,9 @@ def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
 def test_run_whose_env_cannot_be_saved_is_restarted(reproduce, tmp_path, monkeypatch):
     """A checkpoint without the env's state (an env whose instances do not pickle) cannot be
     resumed: the runner starts the run again, and it ends as an uninterrupted run does."""
-    import acppo.trainer
+    import acppo.envs
 
-    monkeypatch.setattr(acppo.rollout, "env_state", lambda env: (None, "instances do not pickle"))
+    monkeypatch.setattr(acppo.envs, "env_state", lambda env: (None, "instances do not pickle"))
     run = reproduce.expand("tiny")[0]
     directory = reproduce.run_dir(tmp_path / "grid", run)
     cfg = reproduce.build_config(run)

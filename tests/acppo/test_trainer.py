@@ -176,9 +176,9 @@ def test_resume_of_a_generic_parallel_env_run(tmp_path, monkeypatch):
     )
 
     # An env that cannot save its state: the checkpoint says why, and resume refuses it.
-    import acppo.trainer
+    import acppo.envs
 
-    monkeypatch.setattr(acppo.rollout, "env_state", lambda env: (None, "instances do not pickle"))
+    monkeypatch.setattr(acppo.envs, "env_state", lambda env: (None, "instances do not pickle"))
     Trainer(cfg, tmp_path / "unsaved").train(max_iterations=2)
     with pytest.raises(ValueError, match="cannot be resumed mid-run.*instances do not pickle"):
         Trainer.resume(tmp_path / "unsaved")

@@ -31,7 +31,7 @@ from acppo.normalization import ValueNorm
 from acppo.policy import (
     critic_loss,
     masked_log_prob_entropy,
-    ppo_loss,
+    ppo_epochs,
     ratio_metrics,
     sample_gaussian,
 )
@@ -183,23 +183,21 @@ class ACPPO(Algorithm):
         metrics["charts/alpha_zero_fraction"] = float((alpha == 0).float().mean())
 
         # Line 10: the PPO clip loss on the constrained advantage (eq. 21).
-        for _ in range(cfg.ppo_epochs):
-            for idx in minibatches(len(batch), cfg.num_minibatches, generator):
-                log_prob, entropy = self.log_prob_entropy(batch.obs[idx], batch.actions[idx])
-                loss, policy_loss, ratio = ppo_loss(
-                    log_prob,
-                    batch.log_probs[idx],
-                    constrained[idx],
-                    entropy,
-                    cfg.clip_eps,
-                    cfg.entropy_coef,
-                )
-                gradient_step(self.actor_opt, self.actor, loss, cfg.max_grad_norm)
+        last = ppo_epochs(
+            cfg,
+            len(batch),
+            generator,
+            lambda idx: self.log_prob_entropy(batch.obs[idx], batch.actions[idx]),
+            batch.log_probs,
+            constrained,
+            self.actor_opt,
+            self.actor,
+        )
         metrics.update(
             {
-                "losses/policy_loss": policy_loss.item(),
-                "losses/entropy": entropy.mean().item(),
-                **ratio_metrics(ratio, cfg.clip_eps),
+                "losses/policy_loss": last.policy_loss.item(),
+                "losses/entropy": last.entropy.mean().item(),
+                **ratio_metrics(last.ratio, cfg.clip_eps),
             }
         )
 

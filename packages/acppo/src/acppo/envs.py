@@ -47,14 +47,7 @@ def make_env(cfg: Any, num_envs: int | None = None):
         return mamujoco_pz.vectorize(matrix_game_v0.parallel_env, n)
     if ":" in cfg.env:
         return mamujoco_pz.vectorize(env_factory(cfg.env), n)
-    return mamujoco_pz.vector_env(
-        cfg.env,
-        cfg.agent_conf,
-        cfg.agent_obsk,
-        num_envs=n,
-        num_threads=cfg.num_threads,
-        max_cycles=cfg.max_cycles,
-    )
+    return mamujoco_pz.vector_env(**_robot_task(cfg), num_envs=n, num_threads=cfg.num_threads)
 
 
 def make_render_env(cfg: Any, render_mode: str = "rgb_array") -> tuple[Any, str | None]:
@@ -64,13 +57,17 @@ def make_render_env(cfg: Any, render_mode: str = "rgb_array") -> tuple[Any, str 
         return None, "the matrix game has no picture to record"
     if not is_robot(cfg.env):
         return None, f"env {cfg.env!r} is not a mamujoco_pz robot: no picture to record"
-    return mamujoco_pz.parallel_env(
-        cfg.env,
-        cfg.agent_conf,
-        cfg.agent_obsk,
-        render_mode=render_mode,
+    return mamujoco_pz.parallel_env(**_robot_task(cfg), render_mode=render_mode), None
+
+
+def _robot_task(cfg: Any) -> dict[str, Any]:
+    """The task arguments of ``mamujoco_pz.parallel_env`` and ``vector_env``."""
+    return dict(
+        scenario=cfg.env,
+        agent_conf=cfg.agent_conf,
+        agent_obsk=cfg.agent_obsk,
         max_cycles=cfg.max_cycles,
-    ), None
+    )
 
 
 def env_factory(entry_point: str) -> Callable[[], Any]:

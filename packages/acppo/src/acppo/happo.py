@@ -19,9 +19,8 @@ from typing import Literal
 
 import torch
 
-from acppo.algorithm import gradient_step, minibatches
 from acppo.config import OnPolicyConfig
-from acppo.policy import ppo_loss, ratio_metrics
+from acppo.policy import ppo_epochs, ratio_metrics
 from acppo.ppo import BaselineConfig, PPOAlgorithm, baseline_presets
 from acppo.storage import Batch
 
@@ -114,24 +113,18 @@ class HAPPO(PPOAlgorithm):
         generator: torch.Generator,
     ) -> dict:
         """Agent ``i``'s PPO epochs on ``factor * clipped surrogate``."""
-        cfg = self.cfg
-        actor, opt, old = self.actor[i], self.actor_opts[i], batch.log_probs[:, i]
-        for _ in range(cfg.ppo_epochs):
-            for idx in minibatches(len(batch), cfg.num_minibatches, generator):
-                log_prob, entropy = self.agent_log_prob_entropy(
-                    i, batch.obs[idx], batch.actions[idx]
-                )
-                loss, policy_loss, _ = ppo_loss(
-                    log_prob,
-                    old[idx],
-                    advantages[idx],
-                    entropy,
-                    cfg.clip_eps,
-                    cfg.entropy_coef,
-                    weights=factor[idx],
-                )
-                gradient_step(opt, actor, loss, cfg.max_grad_norm)
-        return {"policy_loss": policy_loss, "entropy": entropy}
+        last = ppo_epochs(
+            self.cfg,
+            len(batch),
+            generator,
+            lambda idx: self.agent_log_prob_entropy(i, batch.obs[idx], batch.actions[idx]),
+            batch.log_probs[:, i],
+            advantages,
+            self.actor_opts[i],
+            self.actor[i],
+            weights=factor,
+        )
+        return {"policy_loss": last.policy_loss, "entropy": last.entropy}
 
     def step_metrics(self, infos: list[dict], ratios: torch.Tensor) -> dict:
         """Metrics of an iteration's agent steps (the last agent's losses)."""

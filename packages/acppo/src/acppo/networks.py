@@ -373,42 +373,22 @@ class ValueNet(nn.Module):
         return self.body(obs).squeeze(-1)
 
 
-class AdvantageNet(nn.Module):
-    """Local advantage network ``A(o, a) -> scalar``, an MLP on ``concat(o, a)`` (paper eq. 18).
+class AdvantageNet(ValueNet):
+    """Local advantage network ``A(x, a) -> scalar``: a :class:`ValueNet` on ``concat(x, a)``
+    (paper eq. 18; ``x`` is an agent's observation or the state).
 
-    ``forward(obs [..., (n_agents,) obs_dim], actions [..., (n_agents,) act_dim])`` returns
-    ``[..., (n_agents)]``. Args as :class:`AgentMLP`.
+    ``forward(x [..., (n_agents,) in_dim], actions [..., (n_agents,) act_dim])`` returns
+    ``[..., (n_agents)]``; the other args as :class:`ValueNet`.
     """
 
-    def __init__(
-        self,
-        obs_dim: int,
-        act_dim: int,
-        n_agents: int | None = None,
-        sharing: Sharing = "shared",
-        hidden_sizes: Sequence[int] = (64,),
-        activation: str = "relu",
-        agent_id: bool = True,
-        last_gain: float = 1.0,
-    ):
-        super().__init__()
-        self.obs_dim = obs_dim
-        self.act_dim = act_dim
-        self.body = AgentMLP(
-            obs_dim + act_dim,
-            1,
-            n_agents,
-            sharing,
-            hidden_sizes,
-            activation,
-            last_gain=last_gain,
-            agent_id=agent_id,
-        )
+    def __init__(self, in_dim: int, act_dim: int, *args: Any, **kwargs: Any):
+        super().__init__(in_dim + act_dim, *args, **kwargs)
+        self.in_dim, self.act_dim = in_dim, act_dim
 
-    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        if obs.shape[-1] != self.obs_dim or actions.shape[-1] != self.act_dim:
+    def forward(self, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        if x.shape[-1] != self.in_dim or actions.shape[-1] != self.act_dim:
             raise ValueError(
-                f"expected obs [..., {self.obs_dim}] and actions [..., {self.act_dim}], got "
-                f"{tuple(obs.shape)} and {tuple(actions.shape)}"
+                f"expected inputs [..., {self.in_dim}] and actions [..., {self.act_dim}], got "
+                f"{tuple(x.shape)} and {tuple(actions.shape)}"
             )
-        return self.body(torch.cat([obs, actions], dim=-1)).squeeze(-1)
+        return super().forward(torch.cat([x, actions], dim=-1))

@@ -8,18 +8,23 @@ depends on torch and :mod:`acppo.networks` alone.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import torch
 from torch import nn
 from torch.distributions import Normal
 
+from acppo.algorithm import gradient_step, minibatches
 from acppo.networks import GaussianActor
 
 __all__ = [
+    "PPOStep",
     "clipped_surrogate",
     "critic_loss",
     "masked_log_prob",
     "masked_log_prob_entropy",
+    "ppo_epochs",
     "ppo_loss",
     "ratio_metrics",
     "sample_gaussian",
@@ -93,6 +98,49 @@ def ppo_loss(
         surrogate = weights * surrogate
     policy_loss = -surrogate.mean()
     return policy_loss - entropy_coef * entropy.mean(), policy_loss, ratio
+
+
+class PPOStep(NamedTuple):
+    """The last mini-batch step of :func:`ppo_epochs`."""
+
+    policy_loss: torch.Tensor
+    entropy: torch.Tensor
+    ratio: torch.Tensor
+
+
+def ppo_epochs(
+    cfg: Any,
+    size: int,
+    generator: torch.Generator,
+    log_prob_entropy: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
+    old_log_prob: torch.Tensor,
+    advantages: torch.Tensor | Callable[[int], torch.Tensor],
+    optimizer: torch.optim.Optimizer,
+    module: nn.Module,
+    weights: torch.Tensor | None = None,
+) -> PPOStep:
+    """``cfg.ppo_epochs`` epochs of ``cfg.num_minibatches`` clipped-surrogate steps of
+    ``module`` over a batch of ``size`` samples.
+
+    ``log_prob_entropy(idx)`` gives the current policy's log-probabilities and entropies of the
+    samples ``idx``; ``advantages`` is a tensor, or a function of the epoch returning one (an
+    advantage recomputed every epoch); ``weights`` multiply the surrogate (:func:`ppo_loss`).
+    """
+    for epoch in range(cfg.ppo_epochs):
+        adv = advantages(epoch) if callable(advantages) else advantages
+        for idx in minibatches(size, cfg.num_minibatches, generator):
+            log_prob, entropy = log_prob_entropy(idx)
+            loss, policy_loss, ratio = ppo_loss(
+                log_prob,
+                old_log_prob[idx],
+                adv[idx],
+                entropy,
+                cfg.clip_eps,
+                cfg.entropy_coef,
+                None if weights is None else weights[idx],
+            )
+            gradient_step(optimizer, module, loss, cfg.max_grad_norm)
+    return PPOStep(policy_loss, entropy, ratio)
 
 
 @torch.no_grad()

@@ -34,7 +34,7 @@ from acppo.normalization import ValueNorm
 from acppo.policy import (
     critic_loss,
     masked_log_prob_entropy,
-    ppo_loss,
+    ppo_epochs,
     ratio_metrics,
     sample_gaussian,
 )
@@ -219,23 +219,20 @@ class PPOAlgorithm(Algorithm):
         generator: torch.Generator,
     ) -> dict:
         """IPPO/MAPPO: every agent's clipped surrogate at once (the order is unused)."""
-        cfg = self.cfg
-        for _ in range(cfg.ppo_epochs):
-            for idx in minibatches(len(batch), cfg.num_minibatches, generator):
-                log_prob, entropy = self.log_prob_entropy(batch.obs[idx], batch.actions[idx])
-                loss, policy_loss, ratio = ppo_loss(
-                    log_prob,
-                    batch.log_probs[idx],
-                    advantages[idx],
-                    entropy,
-                    cfg.clip_eps,
-                    cfg.entropy_coef,
-                )
-                gradient_step(self.actor_opts[0], self.actor, loss, cfg.max_grad_norm)
+        last = ppo_epochs(
+            self.cfg,
+            len(batch),
+            generator,
+            lambda idx: self.log_prob_entropy(batch.obs[idx], batch.actions[idx]),
+            batch.log_probs,
+            advantages,
+            self.actor_opts[0],
+            self.actor,
+        )
         return {
-            "losses/policy_loss": policy_loss.item(),
-            "losses/entropy": entropy.mean().item(),
-            **ratio_metrics(ratio, cfg.clip_eps),
+            "losses/policy_loss": last.policy_loss.item(),
+            "losses/entropy": last.entropy.mean().item(),
+            **ratio_metrics(last.ratio, self.cfg.clip_eps),
         }
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:

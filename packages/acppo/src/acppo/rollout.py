@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from acppo import envs
 from acppo.algorithm import Algorithm, EnvSpec
-from acppo.envs import env_state
 from acppo.gae import compute_gae
 from acppo.networks import frozen_weights
 from acppo.storage import Batch, RolloutBuffer
@@ -73,7 +73,7 @@ class Rollout:
     def get_state(self) -> dict[str, Any]:
         """``env`` (None where the env cannot save it, with ``env_unsaved`` saying why),
         ``generator``, ``obs`` and ``state``: enough to continue bit-identically."""
-        env, unsaved = env_state(self.env)
+        env, unsaved = envs.env_state(self.env)
         return {
             "env": env,
             "env_unsaved": unsaved,
