@@ -125,6 +125,19 @@ class Experiment:
 
 MATRIX = ("matrix_game",)
 MUJOCO = ("HalfCheetah-6x1", "Walker2d-2x3", "Ant-4x2", "ManyAgentSwimmer-10x2")
+MUJOCO_STATE = ("HalfCheetah-6x1", "Walker2d-2x3", "Ant-4x2", "Humanoid-17x1")
+FULL_STATE = {"agent_obsk": None}
+"""The paper's information setting: every agent observes the full state."""
+READINGS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "network": {"advantage_source": "network"},
+    "centred": {"delta_centering": True},
+    "epoch": {"coefficient_every": "epoch"},
+    "alpha-one": {"coefficient": "one"},
+}
+"""ACPPO's readings of eq. 14-21 in the ablation (docs/algorithms/acppo.md), as overrides."""
+ABLATION_TASKS = ("HalfCheetah-6x1", "Ant-4x2")
+
 EXPERIMENTS: dict[str, Experiment] = {
     "matrix": Experiment(
         "Continuous matrix game (paper Fig. 4b): ACPPO-PS/-D vs MAPPO and HAPPO",
@@ -154,6 +167,51 @@ EXPERIMENTS: dict[str, Experiment] = {
             )
             for n in (5, 10, 20, 40, 80)
         ),
+    ),
+    "ablation": Experiment(
+        "Experiment A: ACPPO-PS's readings and alpha = 1 against IPPO with RMSprop, and ACPPO-HA's "
+        "update schemes, in the paper's setting (every agent observes the state)",
+        (
+            *(
+                Grid(ABLATION_TASKS, ("acppo-ps",), (1, 2, 3), 1_000_000, overrides=FULL_STATE | r)
+                for r in READINGS.values()
+            ),
+            Grid(
+                ABLATION_TASKS,
+                ("ippo",),
+                (1, 2, 3),
+                1_000_000,
+                overrides=FULL_STATE | {"optimizer": "rmsprop"},
+            ),
+            *(
+                Grid(
+                    ("HalfCheetah-6x1",),
+                    ("acppo-ha",),
+                    (1, 2, 3),
+                    1_000_000,
+                    overrides=FULL_STATE | {"update_scheme": scheme},
+                )
+                for scheme in ("simultaneous", "sequential")
+            ),
+        ),
+    ),
+    "mujoco_state": Experiment(
+        "Experiment B: the paper's comparison (Fig. 2) in the paper's setting (every agent "
+        "observes the state)",
+        (
+            Grid(
+                MUJOCO_STATE,
+                ("acppo-ps", "acppo-d", "mappo", "happo", "hatrpo", "ippo"),
+                (1, 2, 3),
+                1_000_000,
+                overrides=FULL_STATE,
+            ),
+        ),
+    ),
+    "mujoco_acppo": Experiment(
+        "Experiment C: ACPPO-PS and ACPPO-D with the state critics under partial observability "
+        "(agent_obsk=1), the rows that replace the earlier ACPPO rows of 'mujoco'",
+        (Grid(MUJOCO, ("acppo-ps", "acppo-d"), (1, 2, 3), 1_000_000),),
     ),
     "tiny": Experiment(
         "Smoke test: matrix game, 2 algorithms x 2 seeds, 20 iterations of 100 steps",

@@ -21,21 +21,65 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("mujoco")
 
+from acppo.acppo import LEGACY_FIELDS  # noqa: E402
 from acppo.registry import preset  # noqa: E402
 from acppo.trainer import Trainer  # noqa: E402
 
 ALGOS = ("acppo-ps", "acppo-d", "acppo-ha", "ippo", "mappo", "happo", "hatrpo", "maddpg")
+RUNS: dict[str, tuple[str, dict]] = {
+    **{algo: (algo, {}) for algo in ALGOS},
+    # ACPPO as earlier versions ran it (docs/results/ rows marked so).
+    **{f"{a}/legacy": (a, dict(LEGACY_FIELDS)) for a in ALGOS[:3]},
+    # The readings of eq. 14-21 and the sequential scheme (docs/algorithms/acppo.md).
+    "acppo-ps/network": ("acppo-ps", {"advantage_source": "network"}),
+    "acppo-ps/centred": ("acppo-ps", {"delta_centering": True}),
+    "acppo-ps/epoch": ("acppo-ps", {"coefficient_every": "epoch"}),
+    "acppo-ps/alpha-one": ("acppo-ps", {"coefficient": "one"}),
+    "acppo-ha/sequential": ("acppo-ha", {"update_scheme": "sequential"}),
+}
 
 PINNED: dict[str, tuple[str, float]] = {
     "acppo-ps": (
+        "8ab58bc529b3589e2a7efc7310d4a27bc247e6dafdafd1238a24d895c89f2a1f",
+        -0.022778458919693156,
+    ),
+    "acppo-d": (
+        "c6d8bdb23342eaea0b4ae21b3ed1fb1dfa9101639319c31618af50fff19d43dd",
+        0.011359321236899034,
+    ),
+    "acppo-ha": (
+        "7e65604ae10f6403f0985ad2e4deacba4756ee2493a1e251a5756f682269a39e",
+        0.09616593724057895,
+    ),
+    "acppo-ps/network": (
+        "d32861ee49373744234ee57f1da041c2d2134f6c6879c7f28cf3d0dcf2972579",
+        -0.21746065082377064,
+    ),
+    "acppo-ps/centred": (
+        "43f085783da21775afe7736a45736071c6a88879183d51d2c408cbd1e99242af",
+        -0.040023705360017314,
+    ),
+    "acppo-ps/epoch": (
+        "8c36342d40e1332cf9cf4ea504d407120c4781e7c824a8b9f40e56b8f86d2d6f",
+        -0.0459745257888127,
+    ),
+    "acppo-ps/alpha-one": (
+        "0533d3aab78d6e8beb59203f63cc6705f25afde82cd63ce634cc168ba75e0e3b",
+        0.020013608921471138,
+    ),
+    "acppo-ha/sequential": (
+        "25636a5866def1128015c0bef6cb0f67604e14b88b369f5f13fabcb48d9f423c",
+        -0.030745734422346876,
+    ),
+    "acppo-ps/legacy": (
         "a70cea4b48057e14b53894e502990c255dfeb325373b38e757453ed78eeeb05f",
         -0.32227552843286633,
     ),
-    "acppo-d": (
+    "acppo-d/legacy": (
         "ed9d7c82e329c90fb615214225de11ef24b4dc6782ff9f8112d84f04bf840534",
         -0.32649235374543795,
     ),
-    "acppo-ha": (
+    "acppo-ha/legacy": (
         "134a39e61158472b0869979872e11965f493cb1f0d759168dcb64592b4b35686",
         0.004405185650377341,
     ),
@@ -62,8 +106,9 @@ PINNED: dict[str, tuple[str, float]] = {
 }
 
 
-def run(algo: str, tmp_path) -> tuple[str, float]:
-    """The final model's digest and deterministic evaluation of ``algo``'s pinned run."""
+def run(name: str, tmp_path) -> tuple[str, float]:
+    """The final model's digest and deterministic evaluation of the pinned run ``name``."""
+    algo, overrides = RUNS[name]
     fields = dict(
         algo=algo,
         env="HalfCheetah",
@@ -77,7 +122,8 @@ def run(algo: str, tmp_path) -> tuple[str, float]:
         eval_episodes=2,
         checkpoint_every=100,
         progress=False,
-        run_dir=str(tmp_path / algo),
+        run_dir=str(tmp_path / name.replace("/", "-")),
+        **overrides,
     )
     if algo == "maddpg":
         fields.update(total_steps=1200, warmup_steps=400, batch_size=64, buffer_size=2000)
@@ -90,12 +136,12 @@ def run(algo: str, tmp_path) -> tuple[str, float]:
     return digest.hexdigest(), result["mean_return"]
 
 
-@pytest.mark.parametrize("algo", ALGOS)
-def test_pinned_run_is_bit_identical(algo, tmp_path):
-    digest, mean_return = run(algo, tmp_path)
-    want_digest, want_return = PINNED[algo]
-    assert mean_return == want_return, f"{algo}: evaluation {mean_return!r} != {want_return!r}"
-    assert digest == want_digest, f"{algo}: parameters changed"
+@pytest.mark.parametrize("name", RUNS)
+def test_pinned_run_is_bit_identical(name, tmp_path):
+    digest, mean_return = run(name, tmp_path)
+    want_digest, want_return = PINNED[name]
+    assert mean_return == want_return, f"{name}: evaluation {mean_return!r} != {want_return!r}"
+    assert digest == want_digest, f"{name}: parameters changed"
 
 
 if __name__ == "__main__":
@@ -104,7 +150,7 @@ if __name__ == "__main__":
 
     with tempfile.TemporaryDirectory() as tmp:
         print("PINNED: dict[str, tuple[str, float]] = {")
-        for algo in sys.argv[1:] or ALGOS:
-            digest, mean_return = run(algo, Path(tmp))
-            print(f"    {algo!r}: ({digest!r}, {mean_return!r}),")
+        for name in sys.argv[1:] or RUNS:
+            digest, mean_return = run(name, Path(tmp))
+            print(f"    {name!r}: ({digest!r}, {mean_return!r}),")
         print("}")

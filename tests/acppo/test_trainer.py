@@ -575,6 +575,8 @@ def test_tuned_preset_values_and_overrides():
         num_envs=8,
         rollout_length=250,
         activation="tanh",
+        value_loss="huber",  # the baselines' critic loss (the paper's: eq. 22's squared error)
+        value_clip=True,
     )
     assert {k: getattr(tuned, k) for k in expected} == expected
     # Everything else is the paper's.

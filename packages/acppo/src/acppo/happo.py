@@ -9,7 +9,7 @@ for 0..n-1). The centralised critic ``V(s)`` is updated as in MAPPO and gives on
 where ``r`` is an agent's ratio ``pi_new(a | o) / pi_old(a | o)`` and the factor
 ``prod_{k < m} r_{i_k}`` is that of the agents already updated in this iteration, computed after
 their updates and not clipped (a constant for agent ``i_m``'s loss), as HARL does. Actors are
-separate networks with their own optimizers (:class:`acppo.ppo.PerAgentActors`).
+separate networks with their own optimizers (:class:`acppo.networks.PerAgentActors`).
 """
 
 from __future__ import annotations

@@ -35,6 +35,7 @@ __all__ = [
     "AgentMLP",
     "BatchedLinear",
     "GaussianActor",
+    "PerAgentActors",
     "ValueNet",
     "append_agent_id",
     "make_mlp",
@@ -339,6 +340,30 @@ class GaussianActor(nn.Module):
         # validate_args=False: the std is positive by construction; the checks cost ~10% of an
         # update of small networks.
         return Normal(mean, self.std().expand_as(mean), validate_args=False)
+
+
+class PerAgentActors(nn.Module):
+    """One single-agent :class:`GaussianActor` per agent, for sequential updates in which each
+    agent has its own optimizer; ``mean``/``std`` give the ``[..., A, act_dim]`` stacks like a
+    multi-agent actor. Keyword args as :class:`GaussianActor`."""
+
+    def __init__(self, n_agents: int, obs_dim: int, act_dim: int, **kwargs: Any) -> None:
+        super().__init__()
+        self.actors = nn.ModuleList(
+            GaussianActor(obs_dim, act_dim, None, **kwargs) for _ in range(n_agents)
+        )
+
+    def __len__(self) -> int:
+        return len(self.actors)
+
+    def __getitem__(self, i: int) -> GaussianActor:
+        return self.actors[i]
+
+    def mean(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.stack([a.mean(obs[..., i, :]) for i, a in enumerate(self.actors)], dim=-2)
+
+    def std(self) -> torch.Tensor:
+        return torch.stack([a.std() for a in self.actors])
 
 
 class ValueNet(nn.Module):

@@ -10,7 +10,7 @@ MAPPO, HAPPO, HATRPO build on it).
 Actors are either one network for all agents (``shared``, with a one-hot agent id) or one network
 per agent. PPO updates all agents' networks together, so the per-agent networks live stacked in
 batched layers (one optimizer). HAPPO and HATRPO update one agent at a time, so they hold a list of
-single-agent actors (:class:`PerAgentActors`), each with its own optimizer where it has one: with
+single-agent actors (:class:`acppo.networks.PerAgentActors`), each with its own optimizer where it has one: with
 stacked weights, Adam's momentum would keep moving the agents that are not being updated.
 
 The critic is local ``V_i(o_i)`` (IPPO) or centralised ``V(s)`` on the global state (MAPPO, HAPPO,
@@ -25,11 +25,10 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import torch
-from torch import nn
 
 from acppo.algorithm import Algorithm, EnvSpec, gradient_step, make_optimizer, minibatches
 from acppo.config import TASK_DEFAULTS, TUNED_FIELDS, OnPolicyConfig, PPOConfig
-from acppo.networks import GaussianActor, ValueNet
+from acppo.networks import GaussianActor, PerAgentActors, ValueNet
 from acppo.normalization import ValueNorm
 from acppo.policy import (
     critic_loss,
@@ -43,7 +42,6 @@ from acppo.storage import Batch
 __all__ = [
     "BaselineConfig",
     "PPOAlgorithm",
-    "PerAgentActors",
     "baseline_presets",
 ]
 
@@ -69,38 +67,6 @@ def baseline_presets(config_class: type[OnPolicyConfig], **algo_fields) -> dict:
     return {"paper": paper, "tuned": dataclasses.replace(paper, **own(TUNED_FIELDS))}
 
 
-class PerAgentActors(nn.Module):
-    """One single-agent Gaussian actor per agent (sequential updates); ``mean``/``std`` give the
-    ``[..., A, act_dim]`` stacks like a multi-agent actor."""
-
-    def __init__(self, cfg: OnPolicyConfig, spec: EnvSpec) -> None:
-        super().__init__()
-        self.actors = nn.ModuleList(
-            GaussianActor(
-                spec.obs_dim,
-                spec.act_dim,
-                None,
-                hidden_sizes=cfg.hidden_sizes,
-                activation=cfg.activation,
-                std_x_coef=cfg.std_x_coef,
-                std_y_coef=cfg.std_y_coef,
-            )
-            for _ in range(spec.n_agents)
-        )
-
-    def __len__(self) -> int:
-        return len(self.actors)
-
-    def __getitem__(self, i: int) -> GaussianActor:
-        return self.actors[i]
-
-    def mean(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.stack([a.mean(obs[..., i, :]) for i, a in enumerate(self.actors)], dim=-2)
-
-    def std(self) -> torch.Tensor:
-        return torch.stack([a.std() for a in self.actors])
-
-
 class PPOAlgorithm(Algorithm):
     """Gaussian actors, a local or centralised critic, and the PPO update (see module docs).
 
@@ -119,7 +85,14 @@ class PPOAlgorithm(Algorithm):
         sharing = "shared" if getattr(cfg, "shared", False) else "heterogeneous"
         net = dict(hidden_sizes=cfg.hidden_sizes, activation=cfg.activation)
         if self.per_agent_actors:
-            self.actor = PerAgentActors(cfg, spec)
+            self.actor = PerAgentActors(
+                spec.n_agents,
+                spec.obs_dim,
+                spec.act_dim,
+                std_x_coef=cfg.std_x_coef,
+                std_y_coef=cfg.std_y_coef,
+                **net,
+            )
         else:
             self.actor = GaussianActor(
                 spec.obs_dim,
