@@ -493,11 +493,12 @@ def sweep(
     *,
     num_cpus: float = 1.0,
     ray_address: str | None = None,
+    archive: Path | None = None,
     log=print,
 ) -> list[dict[str, Any]]:
     """Run what is not finished of ``runs`` as Ray tasks; one result dict per run (``outcome``:
     ``skipped``, ``finished``, ``resumed``, ``restarted`` or ``failed`` with ``error``), in
-    ``runs`` order."""
+    ``runs`` order. With ``archive``, each run is archived (:func:`archive_runs`) as it ends."""
     root = Path(root)
     results: dict[str, dict[str, Any]] = {}
     todo = []
@@ -550,6 +551,8 @@ def sweep(
                         }
                     results[result["run"]] = result
                     log(f"[{done}/{len(todo)}] {_describe(result)}")
+                    if archive is not None:
+                        archive_runs(root, archive, log=log)
         finally:
             if started:
                 ray.shutdown()
@@ -563,6 +566,53 @@ def sweep(
         if r.get("traceback"):
             log("    " + r["traceback"].rstrip().replace("\n", "\n    "))
     return ordered
+
+
+ARCHIVED_FILES = ("config.json", "eval.json", "metrics.csv", RUN_FILE)
+"""What ``--archive`` keeps of a finished run: enough for the summary, the curves and the
+diagnostics plots, a few hundred kB (no checkpoint, no TensorBoard events)."""
+
+
+def archive_runs(root: Path, archive: Path, log=print) -> int:
+    """Copy the finished runs' :data:`ARCHIVED_FILES` from ``root`` to ``archive/<run>/``
+    (atomically per file); returns how many runs were archived anew or updated."""
+    count = 0
+    for directory in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
+        if not all((directory / f).exists() for f in ARCHIVED_FILES):
+            continue
+        target = archive / directory.name
+        fresh = False
+        for name in ARCHIVED_FILES:
+            src, dst = directory / name, target / name
+            if dst.exists() and dst.read_bytes() == src.read_bytes():
+                continue
+            target.mkdir(parents=True, exist_ok=True)
+            tmp = dst.with_name(dst.name + ".tmp")
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, dst)
+            fresh = True
+        count += fresh
+    if count:
+        log(f"archived {count} finished run(s) to {archive}")
+    return count
+
+
+def restore_runs(archive: Path, root: Path, log=print) -> int:
+    """Copy archived finished runs into ``root`` where ``root`` has no directory for them, so
+    that a grid continued on another machine skips them and summarises them; returns how many."""
+    count = 0
+    for source in sorted(p for p in archive.iterdir() if p.is_dir()) if archive.is_dir() else []:
+        target = root / source.name
+        if target.exists() or not all((source / f).exists() for f in ARCHIVED_FILES):
+            continue
+        tmp = root / (source.name + ".restoring")
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(source, tmp)
+        os.replace(tmp, target)
+        count += 1
+    if count:
+        log(f"restored {count} finished run(s) from {archive}")
+    return count
 
 
 def _describe(result: dict[str, Any]) -> str:
@@ -964,6 +1014,14 @@ def parser() -> argparse.ArgumentParser:
         "--summarize", action="store_true", help="only write the summary of the finished runs"
     )
     p.add_argument(
+        "--archive",
+        type=Path,
+        default=None,
+        help="keep the finished runs' small files (config, eval, metrics) here, e.g. "
+        "docs/results/<experiment>/runs, and restore them into the root before a sweep, so a "
+        "grid continues across machines without its run directories",
+    )
+    p.add_argument(
         "--from-csv",
         action="store_true",
         help="only redraw the plots and table from <root>/summary.csv and curves.csv",
@@ -981,8 +1039,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 2
         return 0
+    if args.archive is not None:
+        root.mkdir(parents=True, exist_ok=True)
+        restore_runs(args.archive, root)
     if args.summarize:
-        return 0 if summarize(root) else 1
+        written = summarize(root)
+        if args.archive is not None:
+            archive_runs(root, args.archive)
+        return 0 if written else 1
     from acppo.registry import ALGORITHMS
 
     unknown = [a for a in args.only_algos or () if a not in ALGORITHMS]
@@ -1006,7 +1070,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         dry_run(runs, root)
         return 0
     try:
-        results = sweep(runs, root, num_cpus=args.num_cpus, ray_address=args.ray_address)
+        results = sweep(
+            runs,
+            root,
+            num_cpus=args.num_cpus,
+            ray_address=args.ray_address,
+            archive=args.archive,
+        )
     except KeyboardInterrupt:
         print("interrupted: run the same command again to resume", file=sys.stderr)
         return 130

@@ -308,3 +308,29 @@ def test_only_presets_on_the_command_line(reproduce, tmp_path, capsys):
         reproduce.main([*argv, "--only-presets", "tunned"])
     assert exit_info.value.code == 2
     assert "invalid choice: 'tunned'" in capsys.readouterr().err
+
+
+def test_archive_keeps_finished_runs_and_a_new_machine_continues_from_it(reproduce, tmp_path):
+    """``--archive``: the finished runs' small files are kept; on a machine without the run
+    directories, they are restored, skipped and summarised like the originals."""
+    root, archive = tmp_path / "root", tmp_path / "archive"
+    runs = reproduce.expand("tiny")[:2]
+    for run in runs[:1]:  # one finished run, one not started
+        Trainer(reproduce.build_config(run), reproduce.run_dir(root, run)).train()
+        (reproduce.run_dir(root, run) / reproduce.RUN_FILE).write_text(json.dumps(run.as_dict()))
+    assert reproduce.archive_runs(root, archive) == 1
+    kept = archive / runs[0].name
+    assert sorted(p.name for p in kept.iterdir()) == sorted(reproduce.ARCHIVED_FILES)
+    assert reproduce.archive_runs(root, archive) == 0  # unchanged: nothing copied again
+
+    fresh = tmp_path / "fresh"  # the next machine: no run directories
+    assert reproduce.restore_runs(archive, fresh) == 1
+    plan = {row["run"].name: row["state"] for row in reproduce.plan(runs, fresh)}
+    assert plan == {runs[0].name: "done", runs[1].name: "new"}
+    assert reproduce.summarize(fresh)
+    summary = read_csv(fresh / "summary.csv")
+    assert [(r["algo"], r["seeds"]) for r in summary] == [("acppo-ps", "1")]
+    # A run directory already there is never overwritten by the archive.
+    (fresh / runs[0].name / "eval.json").write_text("{}")
+    assert reproduce.restore_runs(archive, fresh) == 0
+    assert (fresh / runs[0].name / "eval.json").read_text() == "{}"
