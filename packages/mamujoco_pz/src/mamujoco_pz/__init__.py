@@ -1,7 +1,6 @@
 """mamujoco_pz: Multi-Agent MuJoCo and the continuous matrix game as PettingZoo ParallelEnvs.
 
     from mamujoco_pz import mamujoco_v0, matrix_game_v0
-from mamujoco_pz.array_api import ParallelEnvVectorAdapter, VectorMultiAgentEnv, vectorize
     env = mamujoco_v0.parallel_env("HalfCheetah", "6x1")
 
 or through the PettingZoo registry: ``pettingzoo.make("parallel", "mamujoco_pz/HalfCheetah-6x1-v0")``.

@@ -12,10 +12,12 @@ import numpy as np
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
+from mamujoco_pz.core import StepCore
 from mamujoco_pz.simulator import BatchSimulator
-from mamujoco_pz.task import RENDER_KWARGS, adopt, compile_task
+from mamujoco_pz.task import RENDER_KWARGS, TaskArgs, adopt, compile_task
 
 RENDER_MODES = ("human", "rgb_array", "depth_array")
+_COPY_0 = np.zeros(1, dtype=np.intp)
 
 
 class MaMuJoCoEnv(ParallelEnv, EzPickle):
@@ -97,24 +99,12 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         max_cycles: int | None = None,
         **kwargs: Any,
     ) -> None:
-        EzPickle.__init__(
-            self,
-            scenario,
-            agent_conf,
-            agent_obsk,
-            agent_factorization,
-            local_categories,
-            global_categories,
-            render_mode,
-            max_cycles,
-            **kwargs,
-        )
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode must be None or one of {RENDER_MODES}, got {render_mode!r}"
             )
         render_kwargs = {k: kwargs.pop(k) for k in RENDER_KWARGS if k in kwargs}
-        task = compile_task(
+        args = TaskArgs(
             scenario,
             agent_conf,
             agent_obsk,
@@ -122,8 +112,10 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             local_categories,
             global_categories,
             max_cycles,
-            **kwargs,
+            kwargs,
         )
+        EzPickle.__init__(self, render_mode=render_mode, **render_kwargs, **args.keywords())
+        task = compile_task(args)
         adopt(self, task)
         self.scenario = task.scenario
         self.agent_conf = agent_conf
@@ -135,8 +127,6 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self.agents: list[str] = []
         self.local_categories = task.local_categories
 
-        layout = task.layout
-        self._layout = layout
         self._state_index = task.state_index
         self._obs_index = task.obs_index
         self._obs_slices = task.obs_slices
@@ -144,7 +134,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self._act_dims = task.act_dims
         self._act_shapes = [(d,) for d in task.act_dims]
         self._sim = BatchSimulator(self.model, 1, self.robot.frame_skip, task.rne_post_constraint)
-        self._build_features = layout.builder(self._sim.field, stable=True)
+        self._core = StepCore(task, self._sim)
 
         self.metadata = {
             "name": f"mamujoco_pz_{self.scenario}_{agent_conf}",
@@ -155,8 +145,6 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         self._render_kwargs = render_kwargs
         self._renderer = None
         self._rng, self._seed = seeding.np_random(None)
-        self._features = np.zeros((1, layout.size))
-        self._steps = 0
         self._single_agent_view = SingleAgentView(self)
 
     @property
@@ -178,47 +166,22 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         if seed is not None:
             self._rng, self._seed = seeding.np_random(seed)
-        sim = self._sim
-        qpos, qvel = self.robot.dynamics.reset_state(
-            self._rng, sim.init_qpos.copy(), sim.init_qvel.copy(), self.params
-        )
-        sim.set_state(0, qpos, qvel)
-        self._steps = 0
+        self._core.reset(_COPY_0, (self._rng,))
         self.agents = self.possible_agents[:]
-        self._features = self._build_features()
-        self._before = self.robot.dynamics.pre_step(sim, self.params)
-        info = {
-            k: float(v[0]) for k, v in self.robot.dynamics.reset_infos(sim, self.params).items()
-        }
+        info = {k: float(v[0]) for k, v in self._core.reset_infos().items()}
         info["unstable"] = False
         if self.render_mode == "human":
             self.render()
         return self._observations(), {a: info for a in self.agents}
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        ctrl = self._ctrl(actions)
-        sim, dyn, p = self._sim, self.robot.dynamics, self.params
-        before = self._before
-        unstable = sim.step(ctrl)[0]
-        features = self._build_features()
-        # One reduction on the fast path; NaNs and overflow (or a MuJoCo reset) are "unstable".
-        if unstable or not math.isfinite(np.add.reduce(features, axis=None)):
-            unstable = True
-            features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
-        self._features = features
-        reward, parts, extra = dyn.reward(sim, before, ctrl, p)
-        term = dyn.terminated(sim, p)
-        terminated = False if term is None else bool(term[0])
-        self._steps += 1
-        truncated = bool(unstable) or self._steps >= self.max_cycles
-        r = reward[0]
-        r = float(r) if math.isfinite(r) else 0.0
-        info = {k: v[0] for k, v in parts.items()}
-        for k, v in extra.items():
-            info[k] = v[0]
-        info["unstable"] = bool(unstable)
+        step = self._core.step(self._ctrl(actions))
+        terminated, truncated = bool(step.terminated[0]), bool(step.truncated[0])
+        r = float(step.reward[0])
+        info = {k: v[0] for k, v in step.infos.items()}
+        info["unstable"] = bool(step.unstable[0])
         agents = self.agents
-        flat = features[0, self._obs_index]
+        flat = step.features[0, self._obs_index]
         out = (
             {a: flat[s] for a, s in zip(agents, self._obs_slices)},
             dict.fromkeys(agents, r),
@@ -228,15 +191,12 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         )
         if terminated or truncated:
             self.agents = []
-        else:
-            # Taken at the end of a step, as the vector env does (one rule for both views).
-            self._before = dyn.pre_step(sim, p)
         if self.render_mode == "human":
             self.render()
         return out
 
     def state(self) -> np.ndarray:
-        return self._features[0, self._state_index]
+        return self._core.features[0, self._state_index]
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -269,7 +229,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
     # -- internals -----------------------------------------------------------------------------
 
     def _observations(self) -> dict[str, np.ndarray]:
-        flat = self._features[0, self._obs_index]
+        flat = self._core.features[0, self._obs_index]
         return {a: flat[s] for a, s in zip(self.agents, self._obs_slices)}
 
     def _ctrl(self, actions: Mapping[str, Any]) -> np.ndarray:
@@ -425,24 +385,5 @@ class SingleAgentView:
         return f"SingleAgentView({self._env!r})"
 
 
-def parallel_env(
-    scenario: str,
-    agent_conf: str | None,
-    agent_obsk: int | None = 1,
-    agent_factorization: Mapping[str, Any] | None = None,
-    local_categories: Sequence[Sequence[str]] | None = None,
-    global_categories: Sequence[str] | None = None,
-    render_mode: str | None = None,
-    **kwargs: Any,
-) -> MaMuJoCoEnv:
-    """Build a Multi-Agent MuJoCo ParallelEnv; the signature of ``mamujoco_v1.parallel_env``."""
-    return MaMuJoCoEnv(
-        scenario,
-        agent_conf,
-        agent_obsk,
-        agent_factorization,
-        local_categories,
-        global_categories,
-        render_mode,
-        **kwargs,
-    )
+parallel_env = MaMuJoCoEnv
+"""Build a Multi-Agent MuJoCo ParallelEnv: the arguments of ``mamujoco_v1.parallel_env``."""

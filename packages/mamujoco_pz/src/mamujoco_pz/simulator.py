@@ -15,23 +15,26 @@ _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
-class BatchSimulator:
-    """N independent copies of a MuJoCo model.
+class Simulator:
+    """N independent copies of one MuJoCo model, stepped together and read as arrays.
+
+    The interface both env views use; :class:`BatchSimulator` (one ``MjData`` per copy, stepped
+    in a loop) and :class:`ThreadedSimulator` (``mujoco.batch`` threads) implement it.
 
     Args:
         model: The compiled model (shared, read-only, by every copy).
         num_envs: Number of copies.
         frame_skip: MuJoCo steps per env step.
-        rne_post_constraint: Run ``mj_rnePostConstraint`` after each env step so that
-            ``cfrc_ext`` is valid (Gymnasium v5 always does; we do it only when it is read).
+        rne_post_constraint: Make ``cfrc_ext`` valid after each env step, as
+            ``mj_rnePostConstraint`` does (Gymnasium v5 always runs it; we do only when it is read).
     """
 
+    views_stable = False
+    """Whether :meth:`field` returns the same live view on every call (so a reader may fetch it
+    once)."""
+
     def __init__(
-        self,
-        model: mujoco.MjModel,
-        num_envs: int,
-        frame_skip: int,
-        rne_post_constraint: bool,
+        self, model: mujoco.MjModel, num_envs: int, frame_skip: int, rne_post_constraint: bool
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -39,6 +42,50 @@ class BatchSimulator:
         self.num_envs = num_envs
         self.frame_skip = frame_skip
         self.rne_post_constraint = rne_post_constraint
+        self.dt = model.opt.timestep * frame_skip
+        self.init_qpos: np.ndarray
+        """Copy 0's ``qpos`` after a reset (Gymnasium's ``init_qpos``); ``init_qvel`` likewise."""
+        self.init_qvel: np.ndarray
+
+    def field(self, name: str) -> np.ndarray:
+        """A raw MjData field for the batch, ``[num_envs, size]``."""
+        raise NotImplementedError
+
+    def body_field(self, name: str) -> np.ndarray:
+        """A per-body field as ``[num_envs, nbody, width]``."""
+        raise NotImplementedError
+
+    def step(self, ctrl: np.ndarray) -> np.ndarray:
+        """Apply ``ctrl[num_envs, nu]`` and advance every copy by ``frame_skip`` MuJoCo steps.
+
+        Returns:
+            ``[num_envs]`` bools: copies that went unstable (MuJoCo reset them after a bad
+            acceleration, or their state is no longer finite).
+        """
+        raise NotImplementedError
+
+    def set_states(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Reset copies ``ids`` (``mj_resetData``) and set copy ``ids[k]``'s state to
+        ``qpos[k]``, ``qvel[k]`` (then ``mj_forward``), as Gymnasium's ``set_state``."""
+        raise NotImplementedError
+
+    def set_state(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """:meth:`set_states` for the one copy ``i``."""
+        self.set_states(np.array([i]), qpos[None], qvel[None])
+
+    def get_data(self, i: int) -> mujoco.MjData:
+        """An MjData holding copy ``i`` (for rendering or inspection)."""
+        raise NotImplementedError
+
+
+class BatchSimulator(Simulator):
+    """N copies of a MuJoCo model, one ``MjData`` each (``datas``), stepped in a loop on the
+    calling thread: the simulator of the ParallelEnv (N = 1)."""
+
+    def __init__(
+        self, model: mujoco.MjModel, num_envs: int, frame_skip: int, rne_post_constraint: bool
+    ) -> None:
+        super().__init__(model, num_envs, frame_skip, rne_post_constraint)
         self.datas = [mujoco.MjData(model) for _ in range(num_envs)]
         # Per copy: its data and live views of its ctrl and warning counters (MjData's buffers
         # never move, and fetching a view costs more than using it).
@@ -46,10 +93,14 @@ class BatchSimulator:
         self._views: dict[str, np.ndarray] = {}
         self.init_qpos = self.datas[0].qpos.ravel().copy()
         self.init_qvel = self.datas[0].qvel.ravel().copy()
-        self.dt = model.opt.timestep * frame_skip
+        self.views_stable = num_envs == 1
+
+    def get_data(self, i: int) -> mujoco.MjData:
+        """Copy ``i``'s own MjData (live: writing to it changes the simulation)."""
+        return self.datas[i]
 
     def field(self, name: str) -> np.ndarray:
-        """A raw MjData field for the batch, ``[num_envs, size]`` (a live view when ``num_envs == 1``)."""
+        """A raw MjData field for the batch (a live view when ``num_envs == 1``)."""
         if self.num_envs == 1:
             view = self._views.get(name)
             if view is None:
@@ -59,18 +110,11 @@ class BatchSimulator:
         return np.stack([getattr(d, name).reshape(-1) for d in self.datas])
 
     def body_field(self, name: str) -> np.ndarray:
-        """A per-body field as ``[num_envs, nbody, width]``."""
         if self.num_envs == 1:
             return getattr(self.datas[0], name)[None]
         return np.stack([getattr(d, name) for d in self.datas])
 
     def step(self, ctrl: np.ndarray) -> np.ndarray:
-        """Apply ``ctrl[num_envs, nu]`` and advance every copy by ``frame_skip`` MuJoCo steps.
-
-        Returns:
-            ``[num_envs]`` bools: copies that went unstable (MuJoCo reset them after a bad
-            acceleration, or their state is no longer finite).
-        """
         m, fs, rne = self.model, self.frame_skip, self.rne_post_constraint
         unstable = np.zeros(self.num_envs, dtype=bool)
         for i, (d, ctrl_view, w) in enumerate(self._copies):
@@ -83,21 +127,17 @@ class BatchSimulator:
                 unstable[i] = True
         return unstable
 
-    def set_state(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Reset copy ``i`` (``mj_resetData``) and set its state, as Gymnasium's ``set_state``."""
-        m, d = self.model, self.datas[i]
-        mujoco.mj_resetData(m, d)
-        d.qpos[:] = qpos
-        d.qvel[:] = qvel
-        mujoco.mj_forward(m, d)
-
     def set_states(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """:meth:`set_state` for copies ``ids``, with ``qpos[k]``, ``qvel[k]`` for copy ``ids[k]``."""
+        m = self.model
         for k, i in enumerate(ids):
-            self.set_state(int(i), qpos[k], qvel[k])
+            d = self.datas[int(i)]
+            mujoco.mj_resetData(m, d)
+            d.qpos[:] = qpos[k]
+            d.qvel[:] = qvel[k]
+            mujoco.mj_forward(m, d)
 
 
-class ThreadedSimulator(BatchSimulator):
+class ThreadedSimulator(Simulator):
     """N copies stepped on C threads by :class:`mujoco.batch.Batch`, bit-identical to the loop.
 
     ``mujoco.batch`` keeps each copy's full integration state (warm start included) and steps the
@@ -131,16 +171,10 @@ class ThreadedSimulator(BatchSimulator):
                 f"the vector env needs mujoco >= 4.0 (mujoco.batch); installed: {mujoco.__version__}"
             ) from exc
 
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        super().__init__(model, num_envs, frame_skip, rne_post_constraint)
         if num_threads < 1:
             raise ValueError(f"num_threads must be >= 1, got {num_threads}")
-        self.model = model
-        self.num_envs = num_envs
         self.num_threads = num_threads
-        self.frame_skip = frame_skip
-        self.rne_post_constraint = rne_post_constraint
-        self.dt = model.opt.timestep * frame_skip
         self._batch = mj_batch.Batch(
             model, nsim=num_envs, nthread=num_threads, persistent=rne_post_constraint
         )
@@ -171,12 +205,8 @@ class ThreadedSimulator(BatchSimulator):
         # Instability counters: the batch's per-copy warning numbers.
         self._unstable_warnings = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1]
 
-    @property
-    def datas(self) -> list[mujoco.MjData]:
-        raise AttributeError("a threaded simulator has no per-copy MjData; use get_data(i)")
-
     def get_data(self, i: int) -> mujoco.MjData:
-        """A fresh MjData holding copy ``i`` (for rendering or inspection)."""
+        """A fresh MjData holding copy ``i`` (a copy: writing to it does not change the batch)."""
         return self._batch.get_data(i)
 
     def _bind(self, name: str) -> np.ndarray:
@@ -214,19 +244,17 @@ class ThreadedSimulator(BatchSimulator):
         after = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
         return failed | (after != before)
 
-    def get_rows(self) -> np.ndarray:
-        """A copy of every copy's integration state row (``mjSTATE_INTEGRATION``)."""
-        return np.array(self._batch.state, copy=True)
+    def save(self) -> dict[str, np.ndarray]:
+        """A copy of every copy's state: its integration state row (``mjSTATE_INTEGRATION``,
+        the warm start included) and its ``cfrc_ext`` (which the row does not hold)."""
+        return {"rows": np.array(self._batch.state, copy=True), "cfrc_ext": self._cfrc_ext.copy()}
 
-    def set_rows(self, rows: np.ndarray) -> None:
-        """Restore :meth:`get_rows`; the next step continues exactly from there."""
-        self._batch.state[:] = rows
-
-    def set_state(self, i: int, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        self.set_states(np.array([i]), qpos[None], qvel[None])
+    def restore(self, saved: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`save`'s result; the next step continues exactly from there."""
+        self._batch.state[:] = saved["rows"]
+        self._cfrc_ext[:] = saved["cfrc_ext"]
 
     def set_states(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Reset copies ``ids`` (``mj_resetData``), set their state and run ``mj_forward``."""
         ids = np.asarray(ids, dtype=np.intp)
         self._batch.reset(ids, stage=int(mujoco.mjtStage.mjSTAGE_NONE))
         self._qpos[ids] = qpos

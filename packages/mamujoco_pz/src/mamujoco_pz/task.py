@@ -1,13 +1,14 @@
 """A Multi-Agent MuJoCo task compiled once: robot, partition, spaces and index arrays.
 
-Both views of the simulator core (the PettingZoo ``ParallelEnv`` and the vector env) are built
-from a :class:`CompiledTask`, so they observe, act and reward identically.
+Both views of the simulator core (the PettingZoo ``ParallelEnv`` and the vector env) take their
+task as one :class:`TaskArgs`, compile it to a :class:`CompiledTask` and step it with one
+:class:`~mamujoco_pz.core.StepCore`, so they observe, act and reward identically.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import gymnasium
@@ -27,6 +28,46 @@ from mamujoco_pz.robots import GENERATED, canonical_scenario, get_robot
 from mamujoco_pz.robots.base import Robot
 
 RENDER_KWARGS = ("width", "height", "camera_id", "camera_name", "default_camera_config")
+
+
+@dataclass(frozen=True)
+class TaskArgs:
+    """The arguments that define a Multi-Agent MuJoCo task, as both env views take them.
+
+    The fields are those of :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv` (see its Arguments
+    table) without the rendering options; :func:`compile_task` validates them.
+
+    Attributes:
+        options: The remaining keyword arguments: v5 task parameters (``ctrl_cost_weight``,
+            ``xml_file``, ...) and ``mamujoco_v1``'s ``max_episode_steps`` and ``gym_env``.
+    """
+
+    scenario: str
+    agent_conf: str | None
+    agent_obsk: int | None = 1
+    agent_factorization: Mapping[str, Any] | None = None
+    local_categories: Sequence[Sequence[str]] | None = None
+    global_categories: Sequence[str] | None = None
+    max_cycles: int | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def of(
+        cls, scenario: str, agent_conf: str | None, agent_obsk: int | None = 1, **kwargs: Any
+    ) -> TaskArgs:
+        """The task of keyword arguments: the fields by name, every other one in ``options``."""
+        named = {k: kwargs.pop(k) for k in _KEYWORD_FIELDS if k in kwargs}
+        return cls(scenario, agent_conf, agent_obsk, **named, options=kwargs)
+
+    def keywords(self) -> dict[str, Any]:
+        """The arguments as one keyword dict (``options`` flattened): ``f(**args.keywords())``
+        builds the same task."""
+        named = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "options"}
+        return {**named, **self.options}
+
+
+_KEYWORD_FIELDS = tuple(f.name for f in fields(TaskArgs))[3:-1]
+"""The fields after ``agent_obsk`` and before ``options``."""
 
 
 @dataclass
@@ -203,27 +244,22 @@ def adopt(view: Any, task: CompiledTask) -> None:
     view.agent_action_partitions = task.action_partitions
 
 
-def compile_task(
-    scenario: str,
-    agent_conf: str | None,
-    agent_obsk: int | None = 1,
-    agent_factorization: Mapping[str, Any] | None = None,
-    local_categories: Sequence[Sequence[str]] | None = None,
-    global_categories: Sequence[str] | None = None,
-    max_cycles: int | None = None,
-    *,
-    max_episode_steps: int | None = None,
-    gym_env: Any = None,
-    **kwargs: Any,
-) -> CompiledTask:
+def compile_task(args: TaskArgs) -> CompiledTask:
     """Validate the arguments of a Multi-Agent MuJoCo env and compile its task.
 
-    ``max_episode_steps`` is ``mamujoco_v1``'s name for ``max_cycles`` (it passes it on to
-    ``gymnasium.make``); ``gym_env`` is accepted only as None, its ``mamujoco_v1`` default.
+    ``max_episode_steps`` (in ``options``) is ``mamujoco_v1``'s name for ``max_cycles`` (it
+    passes it on to ``gymnasium.make``); ``gym_env`` is accepted only as None, its
+    ``mamujoco_v1`` default.
 
     Raises:
         ValueError: naming the argument that is wrong and what is allowed.
     """
+    kwargs = dict(args.options)
+    max_episode_steps = kwargs.pop("max_episode_steps", None)
+    gym_env = kwargs.pop("gym_env", None)
+    scenario, agent_conf, agent_obsk = args.scenario, args.agent_conf, args.agent_obsk
+    local_categories, global_categories = args.local_categories, args.global_categories
+    max_cycles = args.max_cycles
     if gym_env is not None:
         raise ValueError(
             "gym_env is not supported: mamujoco_pz simulates its robots itself rather than "
@@ -250,7 +286,7 @@ def compile_task(
     robot = get_robot(scenario, agent_conf)
     params = _task_params(robot, kwargs)
     joints = resolve(robot.joints)
-    parts, edges, globals_ = _partition(robot, joints, agent_conf, agent_factorization)
+    parts, edges, globals_ = _partition(robot, joints, agent_conf, args.agent_factorization)
     model = robot.model(params)
     possible_agents = [f"agent_{i}" for i in range(len(parts))]
     cycles = robot.max_episode_steps if max_cycles is None else max_cycles

@@ -7,8 +7,7 @@ reward and termination rules, with the physics stepped by :class:`mujoco.batch.B
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
@@ -16,8 +15,9 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from mamujoco_pz.array_api import padding_mask, split_actions
+from mamujoco_pz.core import StepCore
 from mamujoco_pz.simulator import ThreadedSimulator
-from mamujoco_pz.task import adopt, compile_task
+from mamujoco_pz.task import TaskArgs, adopt, compile_task
 
 
 class MaMuJoCoVectorEnv:
@@ -58,9 +58,9 @@ class MaMuJoCoVectorEnv:
     :meth:`map_local_observations_to_global_state` map batches (``[num_envs, ...]``).
 
     Args:
-        scenario, agent_conf, agent_obsk, agent_factorization, local_categories,
-        global_categories, max_cycles, **kwargs: As :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv`
-            (``max_episode_steps`` included; rendering options are not accepted).
+        scenario, agent_conf, agent_obsk, **kwargs: As :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv`
+            (the others by keyword: :class:`~mamujoco_pz.task.TaskArgs`; ``max_episode_steps``
+            included; rendering options are not accepted).
         num_envs: Number of copies (>= 1).
         num_threads: Threads stepping the physics (>= 1; the calling thread included).
     """
@@ -72,10 +72,6 @@ class MaMuJoCoVectorEnv:
         scenario: str,
         agent_conf: str | None,
         agent_obsk: int | None = 1,
-        agent_factorization: Mapping[str, Any] | None = None,
-        local_categories: Sequence[Sequence[str]] | None = None,
-        global_categories: Sequence[str] | None = None,
-        max_cycles: int | None = None,
         *,
         num_envs: int = 8,
         num_threads: int = 1,
@@ -85,16 +81,7 @@ class MaMuJoCoVectorEnv:
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"{name} must be an int >= 1, got {value!r}")
         num_envs, num_threads = int(num_envs), int(num_threads)
-        task = compile_task(
-            scenario,
-            agent_conf,
-            agent_obsk,
-            agent_factorization,
-            local_categories,
-            global_categories,
-            max_cycles,
-            **kwargs,
-        )
+        task = compile_task(TaskArgs.of(scenario, agent_conf, agent_obsk, **kwargs))
         adopt(self, task)
         self.num_envs = num_envs
         self.num_threads = num_threads
@@ -123,12 +110,11 @@ class MaMuJoCoVectorEnv:
             task.rne_post_constraint,
             num_threads=num_threads,
         )
+        self._core = StepCore(task, self._sim)
+        self._core.features = self._core.build_features()
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
-        self._features = task.layout.build(self._sim.field)
-        self._steps = np.zeros(num_envs, dtype=np.int64)
         self._returns = np.zeros(num_envs)
         self._needs_reset = True
-        self._before = None
 
     # -- spaces ---------------------------------------------------------------------------------
 
@@ -150,17 +136,12 @@ class MaMuJoCoVectorEnv:
             if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
                 raise ValueError(f"seed must be an int >= 0 or None, got {seed!r}")
             self._rngs = [seeding.np_random(int(seed) + i)[0] for i in range(self.num_envs)]
-        ids = np.arange(self.num_envs)
-        self._reset_copies(ids)
-        self._features = self.task.layout.build(self._sim.field)
-        self._before = self._pre_step()
+        self._core.reset(np.arange(self.num_envs), self._rngs)
+        self._returns[:] = 0.0
         self._needs_reset = False
-        infos = {
-            k: np.asarray(v, dtype=np.float64)
-            for k, v in self.task.robot.dynamics.reset_infos(self._sim, self.task.params).items()
-        }
+        infos = {k: np.asarray(v, dtype=np.float64) for k, v in self._core.reset_infos().items()}
         infos["unstable"] = np.zeros(self.num_envs, dtype=bool)
-        return self._observations(self._features), infos
+        return self._observations(self._core.features), infos
 
     def step(
         self, actions: Mapping[str, Any] | np.ndarray
@@ -168,54 +149,37 @@ class MaMuJoCoVectorEnv:
         """Step every copy; see the class docstring for shapes and the auto-reset convention."""
         if self._needs_reset:
             raise ValueError("step() called before reset(); call reset() first")
-        ctrl = self._ctrl(actions)
-        task, sim = self.task, self._sim
-        dyn, p = task.robot.dynamics, task.params
-        before = self._before
-        unstable = sim.step(ctrl)
-        features = task.layout.build(sim.field)
-        if not math.isfinite(np.add.reduce(features, axis=None)):
-            bad = ~np.isfinite(features).all(axis=1)
-            unstable = unstable | bad
-            features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
-        reward, parts, extra = dyn.reward(sim, before, ctrl, p)
-        reward = np.where(np.isfinite(reward), reward, 0.0)
-        term = dyn.terminated(sim, p)
-        terminated = np.zeros(self.num_envs, dtype=bool) if term is None else term.copy()
-        self._steps += 1
-        self._returns += reward
-        truncated = unstable | (self._steps >= self.max_cycles)
-        infos: dict[str, Any] = {k: np.array(v, dtype=np.float64) for k, v in parts.items()}
-        infos.update({k: np.array(v, dtype=np.float64) for k, v in extra.items()})
-        infos["unstable"] = unstable
-        done = terminated | truncated
+        core = self._core
+        step = core.step(self._ctrl(actions))
+        self._returns += step.reward
+        infos: dict[str, Any] = {k: np.array(v, dtype=np.float64) for k, v in step.infos.items()}
+        infos["unstable"] = step.unstable
+        done = step.terminated | step.truncated
         if done.any():
             ids = np.flatnonzero(done)
             infos["_final_obs"] = done
-            infos["final_obs"] = self._observations(features)
-            infos["final_state"] = features[:, task.state_index]
+            infos["final_obs"] = self._observations(step.features)
+            infos["final_state"] = step.features[:, self.task.state_index]
             infos["episode_return"] = np.where(done, self._returns, 0.0)
-            infos["episode_length"] = np.where(done, self._steps, 0)
-            self._reset_copies(ids)
-            features = task.layout.build(sim.field)
-        self._features = features
-        self._before = self._pre_step()
-        return self._observations(features), reward, terminated, truncated, infos
+            infos["episode_length"] = np.where(done, core.steps, 0)
+            core.reset(ids, self._rngs)
+            self._returns[ids] = 0.0
+        obs = self._observations(core.features)
+        return obs, step.reward, step.terminated, step.truncated, infos
 
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue exactly from here (for checkpoints): the copies'
         integration state rows (warm start included), random streams, step counters and the
         quantities the next step reads. Picklable."""
-        sim = self._sim
+        core = self._core
         return {
             "num_envs": self.num_envs,
-            "rows": sim.get_rows(),
-            "cfrc_ext": sim._cfrc_ext.copy(),
+            **self._sim.save(),
             "rngs": [rng.bit_generator.state for rng in self._rngs],
-            "steps": self._steps.copy(),
+            "steps": core.steps.copy(),
             "returns": self._returns.copy(),
-            "features": self._features.copy(),
-            "before": None if self._before is None else np.array(self._before, copy=True),
+            "features": core.features.copy(),
+            "before": None if core.before is None else np.array(core.before, copy=True),
             "needs_reset": self._needs_reset,
         }
 
@@ -225,19 +189,19 @@ class MaMuJoCoVectorEnv:
             raise ValueError(
                 f"state is of {state['num_envs']} copies, this env has {self.num_envs}"
             )
-        self._sim.set_rows(state["rows"])
-        self._sim._cfrc_ext[:] = state["cfrc_ext"]
+        core = self._core
+        self._sim.restore(state)
         for rng, rng_state in zip(self._rngs, state["rngs"]):
             rng.bit_generator.state = rng_state
-        self._steps[:] = state["steps"]
+        core.steps[:] = state["steps"]
         self._returns[:] = state["returns"]
-        self._features = np.array(state["features"], copy=True)
-        self._before = state["before"]
+        core.features = np.array(state["features"], copy=True)
+        core.before = state["before"]
         self._needs_reset = state["needs_reset"]
 
     def state(self) -> np.ndarray:
         """``[num_envs, state_dim]``: the Gymnasium v5 observation of every copy."""
-        return self._features[:, self.task.state_index]
+        return self._core.features[:, self.task.state_index]
 
     def map_global_state_to_local_observations(self, state: Any) -> dict[str, np.ndarray]:
         """``{agent: [num_envs, obs_dim]}`` gathered from states ``[num_envs, state_dim]`` (as
@@ -264,26 +228,9 @@ class MaMuJoCoVectorEnv:
 
     # -- internals ------------------------------------------------------------------------------
 
-    def _pre_step(self):
-        # What the next step's reward compares against (e.g. the x position), taken now: after a
-        # restore the batch's derived fields are those of another call.
-        return self.task.robot.dynamics.pre_step(self._sim, self.task.params)
-
     def _observations(self, features: np.ndarray) -> dict[str, np.ndarray]:
         flat = features[:, self.task.obs_index]
         return {a: flat[:, s] for a, s in zip(self.possible_agents, self.task.obs_slices)}
-
-    def _reset_copies(self, ids: np.ndarray) -> None:
-        task, sim = self.task, self._sim
-        states = [
-            task.robot.dynamics.reset_state(
-                self._rngs[i], sim.init_qpos.copy(), sim.init_qvel.copy(), task.params
-            )
-            for i in ids
-        ]
-        sim.set_states(ids, np.stack([q for q, _ in states]), np.stack([v for _, v in states]))
-        self._steps[ids] = 0
-        self._returns[ids] = 0.0
 
     def _ctrl(self, actions: Mapping[str, Any] | np.ndarray) -> np.ndarray:
         """Validate a batch of actions and assemble ``ctrl[num_envs, nu]``."""
@@ -315,16 +262,5 @@ class MaMuJoCoVectorEnv:
         )
 
 
-def vector_env(
-    scenario: str,
-    agent_conf: str | None,
-    agent_obsk: int | None = 1,
-    *,
-    num_envs: int = 8,
-    num_threads: int = 1,
-    **kwargs: Any,
-) -> MaMuJoCoVectorEnv:
-    """Build a :class:`MaMuJoCoVectorEnv` (the ``parallel_env`` arguments plus batch sizes)."""
-    return MaMuJoCoVectorEnv(
-        scenario, agent_conf, agent_obsk, num_envs=num_envs, num_threads=num_threads, **kwargs
-    )
+vector_env = MaMuJoCoVectorEnv
+"""Build a :class:`MaMuJoCoVectorEnv` (the ``parallel_env`` arguments plus batch sizes)."""

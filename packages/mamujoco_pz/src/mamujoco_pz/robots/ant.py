@@ -31,10 +31,10 @@ from mamujoco_pz.robots.base import (
 from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, main_body_xy, xy_infos
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 
-def healthy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def healthy(sim: Simulator, p: Params) -> np.ndarray:
     """Ant v5: the state is finite and the torso height is in ``healthy_z_range`` (inclusive)."""
     qpos, qvel = sim.field("qpos"), sim.field("qvel")
     low, high = p["healthy_z_range"]

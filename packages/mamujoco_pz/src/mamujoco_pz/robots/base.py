@@ -22,7 +22,7 @@ from mamujoco_pz.features import DerivedChannel
 from mamujoco_pz.graph import Joint, Ref
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 Params = Mapping[str, Any]
 
@@ -45,17 +45,17 @@ class Dynamics:
     info_keys: tuple[str, ...] = ()
     """Names of the other per-step infos (positions, velocities)."""
 
-    def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
+    def pre_step(self, sim: Simulator, p: Params) -> Any:
         """Quantities to remember before stepping (e.g. the x position)."""
         return None
 
     def reward(
-        self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params
+        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
     ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         """Returns ``(reward[N], reward parts, other infos)`` after a step."""
         raise NotImplementedError
 
-    def terminated(self, sim: BatchSimulator, p: Params) -> np.ndarray | None:
+    def terminated(self, sim: Simulator, p: Params) -> np.ndarray | None:
         """``[N]`` bools, or None for a robot that never terminates."""
         return None
 
@@ -65,7 +65,7 @@ class Dynamics:
         """Initial ``(qpos, qvel)`` of one copy, drawing from ``rng`` exactly as Gymnasium v5."""
         raise NotImplementedError
 
-    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+    def reset_infos(self, sim: Simulator, p: Params) -> dict[str, np.ndarray]:
         """Infos at reset: reward parts are zero; other infos as after a zero-length step."""
         n = sim.num_envs
         out = {k: np.zeros(n) for k in self.reward_keys}

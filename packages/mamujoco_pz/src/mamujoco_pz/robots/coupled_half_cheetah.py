@@ -40,7 +40,7 @@ from mamujoco_pz.robots.base import (
 )
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 _LEG = ("bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot")
 _CHAIN = ("bfoot", "bshin", "bthigh", "fthigh", "fshin", "ffoot")
@@ -120,10 +120,10 @@ class CoupledRun(Dynamics):
     reward_keys = ("reward_run", "reward_ctrl1", "reward_ctrl2")
     info_keys = ("x_position1", "x_position2", "x_velocity1", "x_velocity2")
 
-    def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
+    def pre_step(self, sim: Simulator, p: Params) -> Any:
         return _root_x(sim)
 
-    def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
+    def reward(self, sim: Simulator, before: Any, action: np.ndarray, p: Params):
         after = _root_x(sim)
         velocity = (after - before) / sim.dt
         forward = p["forward_reward_weight"] * (velocity[:, 0] + velocity[:, 1]) / 2.0
@@ -142,14 +142,14 @@ class CoupledRun(Dynamics):
     def reset_state(self, rng, init_qpos, init_qvel, p):
         return uniform_normal_reset(rng, init_qpos, init_qvel, p["reset_noise_scale"])
 
-    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+    def reset_infos(self, sim: Simulator, p: Params) -> dict[str, np.ndarray]:
         out = super().reset_infos(sim, p)
         x = _root_x(sim)
         out.update(x_position1=x[:, 0], x_position2=x[:, 1])
         return out
 
 
-def _root_x(sim: BatchSimulator) -> np.ndarray:
+def _root_x(sim: Simulator) -> np.ndarray:
     """``[N, 2]``: the x positions of cheetah 0 and cheetah 1 (``qpos[0]``, ``qpos[nq // 2]``)."""
     return sim.field("qpos")[:, [0, _NQ_CHEETAH]].copy()
 

@@ -23,7 +23,7 @@ from mamujoco_pz.robots.base import (
 from mamujoco_pz.robots.locomotion import X_Z_INFO_KEYS, Locomotion, root_x, x_z_infos
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 
 def _in_range(x: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
@@ -32,7 +32,7 @@ def _in_range(x: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     return (low < x) & (x < high)
 
 
-def healthy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def healthy(sim: Simulator, p: Params) -> np.ndarray:
     """Hopper v5: ``state_vector()[2:]``, the height and the pitch all in their ranges."""
     qpos, qvel = sim.field("qpos"), sim.field("qvel")
     # state_vector() is concat(qpos, qvel); [2:] drops the root's x and z.

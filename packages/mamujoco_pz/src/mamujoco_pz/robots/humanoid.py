@@ -23,7 +23,7 @@ from mamujoco_pz.robots.base import Params, Robot, model_from_asset, uniform_res
 from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, mass_center_xy, xy_infos
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 # Bodies (0 is the world).
 _TORSO, _LWAIST, _PELVIS = 1, 2, 3
@@ -128,7 +128,7 @@ def state_refs(model: mujoco.MjModel, p: Params) -> list[Ref]:
     return refs
 
 
-def healthy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def healthy(sim: Simulator, p: Params) -> np.ndarray:
     """Humanoid v5: the torso height strictly inside ``healthy_z_range``."""
     low, high = p["healthy_z_range"]
     z = sim.field("qpos")[:, 2]

@@ -43,7 +43,7 @@ from mamujoco_pz.robots.humanoid import (
 )
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 
 class StandupDynamics(Dynamics):
@@ -52,7 +52,7 @@ class StandupDynamics(Dynamics):
     reward_keys = ("reward_linup", "reward_quadctrl", "reward_impact")
     info_keys = ("x_position", "y_position", "z_distance_from_origin")
 
-    def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
+    def reward(self, sim: Simulator, before: Any, action: np.ndarray, p: Params):
         uph = p["uph_cost_weight"] * sim.field("qpos")[:, 2] / sim.model.opt.timestep
         ctrl = p["ctrl_cost_weight"] * row_sum(np.square(sim.field("ctrl")))
         low, high = p["impact_cost_range"]
@@ -65,13 +65,13 @@ class StandupDynamics(Dynamics):
     def reset_state(self, rng, init_qpos, init_qvel, p):
         return uniform_reset(rng, init_qpos, init_qvel, p["reset_noise_scale"])
 
-    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+    def reset_infos(self, sim: Simulator, p: Params) -> dict[str, np.ndarray]:
         out = {k: np.zeros(sim.num_envs) for k in self.reward_keys}
         out.update(self._infos(sim))
         return out
 
     @staticmethod
-    def _infos(sim: BatchSimulator) -> dict[str, np.ndarray]:
+    def _infos(sim: Simulator) -> dict[str, np.ndarray]:
         xyz = sim.field("qpos")[:, :3].copy()
         return {
             "x_position": xyz[:, 0],

@@ -28,30 +28,30 @@ import numpy as np
 from mamujoco_pz.robots.base import Dynamics, Params, clip, ctrl_cost, row_norm2
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
-PositionFn = Callable[["BatchSimulator", Params], np.ndarray]
+PositionFn = Callable[["Simulator", Params], np.ndarray]
 """``[N, 1]`` (x) or ``[N, 2]`` (x, y) position whose change is the forward velocity (it may be
 a view of the simulator's state: the task copies it where it must outlive the step)."""
-HealthFn = Callable[["BatchSimulator", Params], np.ndarray]
-InfoFn = Callable[["BatchSimulator", np.ndarray], dict[str, np.ndarray]]
+HealthFn = Callable[["Simulator", Params], np.ndarray]
+InfoFn = Callable[["Simulator", np.ndarray], dict[str, np.ndarray]]
 """``infos(sim, velocity[N, 1 or 2]) -> {name: [N]}``: the v5 infos beyond ``x_velocity``."""
 
 
 # -- tracked positions --------------------------------------------------------------------------
 
 
-def root_x(sim: BatchSimulator, p: Params) -> np.ndarray:
+def root_x(sim: Simulator, p: Params) -> np.ndarray:
     """``qpos[0]`` (planar robots)."""
     return sim.field("qpos")[:, :1]
 
 
-def root_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def root_xy(sim: Simulator, p: Params) -> np.ndarray:
     """``qpos[0:2]`` (Swimmer)."""
     return sim.field("qpos")[:, :2]
 
 
-def main_body_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def main_body_xy(sim: Simulator, p: Params) -> np.ndarray:
     """``xpos[main_body, :2]`` (Ant; ``main_body`` is a body id or name)."""
     body = p["main_body"]
     if isinstance(body, str):
@@ -59,7 +59,7 @@ def main_body_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
     return sim.body_field("xpos")[:, body, :2]
 
 
-def mass_center_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def mass_center_xy(sim: Simulator, p: Params) -> np.ndarray:
     """Mass-weighted mean of ``xipos`` over bodies (Humanoid), ``[N, 2]``."""
     mass = sim.model.body_mass
     return np.einsum("b,nbj->nj", mass, sim.body_field("xipos")[:, :, :2]) / mass.sum()
@@ -68,12 +68,12 @@ def mass_center_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
 # -- v5 infos -----------------------------------------------------------------------------------
 
 
-def x_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+def x_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     """``x_position`` (HalfCheetah)."""
     return {"x_position": sim.field("qpos")[:, 0].copy()}
 
 
-def x_z_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+def x_z_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     """``x_position`` and ``z_distance_from_origin`` of the planar root (Hopper, Walker2d)."""
     qpos = sim.field("qpos")
     return {
@@ -82,7 +82,7 @@ def x_z_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray
     }
 
 
-def xy_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+def xy_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     """Positions in the plane and the y velocity (Swimmer, Ant, Humanoid)."""
     xy = sim.field("qpos")[:, :2].copy()
     return {
@@ -134,10 +134,10 @@ class Locomotion(Dynamics):
         self.reward_keys = tuple(keys)
         self.info_keys = ("x_velocity", *self.info_names)
 
-    def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
+    def pre_step(self, sim: Simulator, p: Params) -> Any:
         return self.position(sim, p).copy()
 
-    def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
+    def reward(self, sim: Simulator, before: Any, action: np.ndarray, p: Params):
         velocity = (self.position(sim, p) - before) / sim.dt
         forward = velocity[:, 0] * p["forward_reward_weight"]
         ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
@@ -154,7 +154,7 @@ class Locomotion(Dynamics):
             parts["reward_contact"] = -contact
         return gains - costs, parts, self._infos(sim, velocity)
 
-    def contact_cost(self, sim: BatchSimulator, p: Params) -> np.ndarray:
+    def contact_cost(self, sim: Simulator, p: Params) -> np.ndarray:
         forces = sim.field("cfrc_ext")
         if self.contact == "ant":
             low, high = p["contact_force_range"]
@@ -163,7 +163,7 @@ class Locomotion(Dynamics):
         low, high = p["contact_cost_range"]
         return clip(p["contact_cost_weight"] * row_norm2(forces, forces), low, high)
 
-    def terminated(self, sim: BatchSimulator, p: Params) -> np.ndarray | None:
+    def terminated(self, sim: Simulator, p: Params) -> np.ndarray | None:
         if self.healthy is None or not p.get("terminate_when_unhealthy", True):
             return None
         return ~self.healthy(sim, p)
@@ -171,12 +171,12 @@ class Locomotion(Dynamics):
     def reset_state(self, rng, init_qpos, init_qvel, p):
         return self.reset(rng, init_qpos, init_qvel, p["reset_noise_scale"])
 
-    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+    def reset_infos(self, sim: Simulator, p: Params) -> dict[str, np.ndarray]:
         out = {k: np.zeros(sim.num_envs) for k in self.reward_keys}
         out.update(self._infos(sim, np.zeros((sim.num_envs, 2))))
         return out
 
-    def _infos(self, sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+    def _infos(self, sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
         out = {"x_velocity": velocity[:, 0]}
         if self.infos is not None:
             out.update(self.infos(sim, velocity))

@@ -25,7 +25,7 @@ from mamujoco_pz.graph import Joint, Ref
 from mamujoco_pz.robots.base import Dynamics, Params, Robot, chain_edges, model_from_asset
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 # Body ids in pusher_v5.xml.
 TIPS_ARM, OBJECT, GOAL = 10, 11, 12
@@ -52,7 +52,7 @@ class Pushing(Dynamics):
     info_keys = ()
 
     def reward(
-        self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params
+        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
     ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         xpos = sim.body_field("xpos")
         obj = xpos[:, OBJECT]

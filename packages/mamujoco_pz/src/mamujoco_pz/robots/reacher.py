@@ -21,7 +21,7 @@ from mamujoco_pz.graph import Joint, Ref
 from mamujoco_pz.robots.base import Dynamics, Params, Robot, model_from_asset
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 # Body ids in reacher.xml (world 0, body0 1, body1 2).
 BODY0, BODY1, FINGERTIP, TARGET = 1, 2, 3, 4
@@ -43,7 +43,7 @@ class Reaching(Dynamics):
     info_keys = ()
 
     def reward(
-        self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params
+        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
     ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         dist = -np.linalg.norm(_fingertip_dist(sim.field), axis=1) * p["reward_dist_weight"]
         ctrl = -np.square(action).sum(axis=1) * p["reward_control_weight"]

@@ -33,10 +33,10 @@ from mamujoco_pz.robots.base import (
 from mamujoco_pz.robots.locomotion import X_Z_INFO_KEYS, Locomotion, root_x, x_z_infos
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 
-def healthy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def healthy(sim: Simulator, p: Params) -> np.ndarray:
     """Walker2d v5: the torso height and pitch strictly inside their ranges."""
     qpos = sim.field("qpos")
     (zlo, zhi), (alo, ahi) = p["healthy_z_range"], p["healthy_angle_range"]
