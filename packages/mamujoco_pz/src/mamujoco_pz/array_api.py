@@ -42,6 +42,8 @@ import gymnasium
 import numpy as np
 from pettingzoo import ParallelEnv
 
+from mamujoco_pz.agent_spaces import AgentSpaces
+
 __all__ = ["ParallelEnvVectorAdapter", "VectorMultiAgentEnv", "vectorize"]
 
 
@@ -189,7 +191,7 @@ def _dump_instances(envs: list[ParallelEnv]) -> bytes:
     return buffer.getvalue()
 
 
-class ParallelEnvVectorAdapter:
+class ParallelEnvVectorAdapter(AgentSpaces):
     """``N`` independent instances of a PettingZoo ``ParallelEnv`` as a :class:`VectorMultiAgentEnv`.
 
     The instances (``envs``) are stepped one after the other in the calling thread. Every
@@ -311,16 +313,6 @@ class ParallelEnvVectorAdapter:
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._returns = np.zeros(self.num_envs)
         self._needs_reset = True
-
-    # -- spaces ---------------------------------------------------------------------------------
-
-    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
-        """The observation space of one copy of ``agent``."""
-        return self.observation_spaces[agent]
-
-    def action_space(self, agent: str) -> gymnasium.spaces.Box:
-        """The action space of one copy of ``agent``."""
-        return self.action_spaces[agent]
 
     # -- API ------------------------------------------------------------------------------------
 

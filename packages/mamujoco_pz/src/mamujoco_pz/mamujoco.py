@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
+from mamujoco_pz.agent_spaces import AgentSpaces
 from mamujoco_pz.core import StepCore
 from mamujoco_pz.simulator import BatchSimulator
 from mamujoco_pz.task import RENDER_KWARGS, TaskArgs, adopt, compile_task
@@ -20,7 +21,7 @@ RENDER_MODES = ("human", "rgb_array", "depth_array")
 _COPY_0 = np.zeros(1, dtype=np.intp)
 
 
-class MaMuJoCoEnv(ParallelEnv, EzPickle):
+class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
     """Multi-Agent MuJoCo: one MuJoCo robot whose actuators are split among cooperating agents.
 
     ## Description
@@ -154,12 +155,6 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
         return self._single_agent_view
 
     # -- PettingZoo API ------------------------------------------------------------------------
-
-    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
-        return self.observation_spaces[agent]
-
-    def action_space(self, agent: str) -> gymnasium.spaces.Box:
-        return self.action_spaces[agent]
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None

@@ -17,6 +17,8 @@ from gymnasium.utils import EzPickle
 from numpy.typing import ArrayLike, NDArray
 from pettingzoo import ParallelEnv
 
+from mamujoco_pz.agent_spaces import AgentSpaces
+
 __all__ = ["DEFAULT_STRIP_WIDTHS", "VARIANTS", "MatrixGameEnv", "matrix_game_reward"]
 
 Variant = Literal["published", "paper"]
@@ -121,7 +123,7 @@ def matrix_game_reward(
     return reward
 
 
-class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
+class MatrixGameEnv(AgentSpaces, ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
     """## Description
 
     The continuous (cooperative) matrix game from FACMAC (Peng et al., 2021,
@@ -262,25 +264,6 @@ class MatrixGameEnv(ParallelEnv[str, np.ndarray, np.ndarray], EzPickle):
         self.state_space: spaces.Box = spaces.Box(
             0.0, 1.0, shape=(len(self.possible_agents),), dtype=np.float32
         )
-
-    # ------------------------------------------------------------------ spaces
-    def observation_space(self, agent: str) -> spaces.Box:
-        """The (cached, always identical) observation space of ``agent``."""
-        try:
-            return self.observation_spaces[agent]
-        except KeyError:
-            raise KeyError(
-                f"unknown agent {agent!r}; possible agents are {self.possible_agents}"
-            ) from None
-
-    def action_space(self, agent: str) -> spaces.Box:
-        """The (cached, always identical) action space of ``agent``."""
-        try:
-            return self.action_spaces[agent]
-        except KeyError:
-            raise KeyError(
-                f"unknown agent {agent!r}; possible agents are {self.possible_agents}"
-            ) from None
 
     # ------------------------------------------------------------- observations
     def _observations(self) -> dict[str, np.ndarray]:

@@ -14,13 +14,14 @@ import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
 
+from mamujoco_pz.agent_spaces import AgentSpaces
 from mamujoco_pz.array_api import padding_mask, split_actions
 from mamujoco_pz.core import StepCore
 from mamujoco_pz.simulator import ThreadedSimulator
 from mamujoco_pz.task import TaskArgs, adopt, compile_task
 
 
-class MaMuJoCoVectorEnv:
+class MaMuJoCoVectorEnv(AgentSpaces):
     """``num_envs`` copies of a Multi-Agent MuJoCo task, stepped together.
 
     ## Arrays in and out
@@ -115,16 +116,6 @@ class MaMuJoCoVectorEnv:
         self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         self._returns = np.zeros(num_envs)
         self._needs_reset = True
-
-    # -- spaces ---------------------------------------------------------------------------------
-
-    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
-        """The observation space of one copy of ``agent``."""
-        return self.observation_spaces[agent]
-
-    def action_space(self, agent: str) -> gymnasium.spaces.Box:
-        """The action space of one copy of ``agent``."""
-        return self.action_spaces[agent]
 
     # -- API ------------------------------------------------------------------------------------
 

@@ -22,13 +22,14 @@ from mamujoco_pz.features import DerivedChannel
 from mamujoco_pz.graph import Joint, Ref
 from mamujoco_pz.robots.base import (
     Params,
-    Robot,
     clip,
-    model_from_asset,
+    free_root,
+    gymnasium_robot,
+    in_range,
     row_sum,
     uniform_normal_reset,
 )
-from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, main_body_xy, xy_infos
+from mamujoco_pz.robots.locomotion import XY_INFOS, Locomotion, main_body_xy
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
@@ -37,12 +38,10 @@ if TYPE_CHECKING:
 def healthy(sim: Simulator, p: Params) -> np.ndarray:
     """Ant v5: the state is finite and the torso height is in ``healthy_z_range`` (inclusive)."""
     qpos, qvel = sim.field("qpos"), sim.field("qvel")
-    low, high = p["healthy_z_range"]
-    z = qpos[:, 2]
     # The sum is finite exactly when every entry is: it cannot overflow, as mj_step resets any
     # state with an entry beyond 1e10 (mjMAXVAL) before integrating it.
     finite = np.isfinite(row_sum(qpos) + row_sum(qvel))
-    return finite & (low <= z) & (z <= high)
+    return finite & in_range(qpos[:, 2], p["healthy_z_range"], inclusive=True)
 
 
 DYNAMICS = Locomotion(
@@ -50,8 +49,7 @@ DYNAMICS = Locomotion(
     reset=uniform_normal_reset,
     healthy=healthy,
     contact="ant",
-    infos=xy_infos,
-    info_names=XY_INFO_KEYS,
+    infos=XY_INFOS,
 )
 """Ant v5's reward, termination and reset (shared with ManyAgentAnt)."""
 
@@ -115,17 +113,8 @@ def leg_joints(leg: int, n_legs: int, first_body: int) -> tuple[Joint, Joint]:
     return hip, ankle
 
 
-ROOT = Joint(
-    "root",
-    0,
-    0,
-    None,
-    extra={
-        "qpos": tuple(("qpos", i) for i in range(2, 7)),
-        "qvel": tuple(("qvel", i) for i in range(6)),
-    },
-)
-"""The free torso: its height and orientation, and its six velocities (x, y are not observed)."""
+ROOT = free_root("root", 0)
+"""The free torso."""
 
 JOINTS = tuple(j for leg in range(1, 5) for j in leg_joints(leg, 4, first_body=2))
 
@@ -141,10 +130,9 @@ EDGES = (
     frozenset(f"hip{i}" for i in range(1, 5)),
 )
 
-ROBOT = Robot(
-    name="Ant",
-    gym_id="Ant-v5",
-    model=model_from_asset("ant.xml"),
+ROBOT = gymnasium_robot(
+    "Ant",
+    "ant.xml",
     frame_skip=5,
     joints=JOINTS,
     edges=EDGES,
@@ -160,6 +148,5 @@ ROBOT = Robot(
     dynamics=DYNAMICS,
     params=PARAMS,
     derived=derived,
-    max_episode_steps=1000,
     rne_post_constraint=True,
 )

@@ -91,6 +91,14 @@ def uniform_normal_reset(
     return qpos, qvel
 
 
+def in_range(x: np.ndarray, bounds: tuple[float, float], inclusive: bool = False) -> np.ndarray:
+    """``low < x < high`` (the v5 health checks; ``inclusive``: ``low <= x <= high``, Ant's)."""
+    low, high = bounds
+    if inclusive:
+        return (low <= x) & (x <= high)
+    return (low < x) & (x < high)
+
+
 def clip(x: np.ndarray | float, low: float, high: float) -> np.ndarray:
     """``np.clip`` (same values, NaN included) without its Python-level overhead."""
     return np.minimum(np.maximum(x, low), high)
@@ -162,6 +170,13 @@ class Robot:
         return self.derived(model, p) if callable(self.derived) else self.derived
 
 
+def gymnasium_robot(name: str, asset: str, **fields: Any) -> Robot:
+    """The row of a robot of Gymnasium's MuJoCo suite: ``gym_id`` is ``f"{name}-v5"`` and the
+    model loads ``asset`` (a Gymnasium asset, or the task's ``xml_file``); ``fields``: the
+    other :class:`Robot` fields."""
+    return Robot(name=name, gym_id=f"{name}-v5", model=model_from_asset(asset), **fields)
+
+
 def qpos_qvel_state(skip_qpos: int, qvel_channel: str = "qvel") -> Callable[..., list[Ref]]:
     """State refs ``qpos[skip:]`` then all of qvel (HalfCheetah, Hopper, Walker2d, Swimmer)."""
 
@@ -211,6 +226,36 @@ def model_from_asset(default_xml: str) -> Callable[[Params], mujoco.MjModel]:
         return load_xml(path)
 
     return load
+
+
+def planar_root(
+    extra: Callable[[int], Mapping[str, tuple[Ref, ...]]] = lambda i: {},
+) -> tuple[Joint, Joint, Joint]:
+    """The global nodes of the planar robots (HalfCheetah, Hopper, Walker2d): the slides x, z
+    and the hinge y of the root, at ``qpos`` / ``qvel`` 0, 1, 2. The x position is not
+    observed (v5 excludes it); ``extra(i)`` adds per-category overrides to coordinate ``i``."""
+    return (
+        Joint("root_x", 0, 0, None, extra={"qpos": (), **extra(0)}),
+        Joint("root_z", 1, 1, None, extra=extra(1)),
+        Joint("root_y", 2, 2, None, extra=extra(2)),
+    )
+
+
+def free_root(label: str, address: int | None, **extra: tuple[Ref, ...]) -> Joint:
+    """The global node of a free-floating torso (Ant, Humanoid, ManyAgentAnt): its height and
+    orientation ``qpos[2:7]`` and its six velocities (x and y are not observed), plus
+    ``extra`` categories."""
+    return Joint(
+        label,
+        address,
+        address,
+        None,
+        extra={
+            "qpos": tuple(("qpos", i) for i in range(2, 7)),
+            "qvel": tuple(("qvel", i) for i in range(6)),
+            **extra,
+        },
+    )
 
 
 def chain_edges(labels: Sequence[str]) -> tuple[frozenset[str], ...]:

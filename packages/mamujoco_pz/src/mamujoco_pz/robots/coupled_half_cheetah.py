@@ -182,5 +182,4 @@ ROBOT = Robot(
         "reset_noise_scale": 0.1,
     },
     derived={TENDON_J: _tendon_jacobian(generated_assets.coupled_half_cheetah())},
-    max_episode_steps=1000,
 )

@@ -7,6 +7,9 @@
 * :func:`coupled_half_cheetah` - two Gymnasium HalfCheetahs side by side, their torsos joined by
   an elastic spatial tendon (Gymnasium-Robotics' ``CoupledHalfCheetah``).
 
+:func:`generated_robot` and :func:`generated_model` turn such a model into the robot table of a
+scenario whose partition ``"NxM"`` decides its size.
+
 Each model is physically identical to the one the reference builds (the compiled arrays are
 equal), but starts from Gymnasium's own XML (options, defaults, textures, floor, camera) and adds
 the generated bodies programmatically; nothing is written to disk. Compiled models are cached
@@ -19,11 +22,12 @@ import copy
 import functools
 import re
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
 
-from mamujoco_pz.robots.base import gymnasium_asset
+from mamujoco_pz.robots.base import Params, Robot, gymnasium_asset
 
 _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _CAPSULE = mujoco.mjtGeom.mjGEOM_CAPSULE
@@ -44,6 +48,43 @@ def parse_agent_conf(scenario: str, agent_conf: str | None) -> tuple[int, int]:
             f"'NxM' with integers N, M >= 1, got {agent_conf!r}"
         )
     return int(match[1]), int(match[2])
+
+
+def generated_robot(
+    scenario: str, build: Callable[[str, int, int], Robot]
+) -> Callable[[str | None], Robot]:
+    """``robot(agent_conf)`` of a generated scenario: ``build(agent_conf, N, M)`` for
+    ``agent_conf = "NxM"`` (its only partition), built once per partition.
+
+    The returned function raises ``ValueError`` when ``agent_conf`` is not ``"NxM"`` with
+    integers N, M >= 1.
+    """
+
+    @functools.lru_cache(maxsize=64)
+    def cached(agent_conf: str) -> Robot:
+        return build(agent_conf, *parse_agent_conf(scenario, agent_conf))
+
+    def robot(agent_conf: str | None) -> Robot:
+        parse_agent_conf(scenario, agent_conf)  # before the cache: agent_conf may not hash
+        return cached(agent_conf)
+
+    return robot
+
+
+def generated_model(
+    scenario: str, build: Callable[[int], mujoco.MjModel], n_segs: int
+) -> Callable[[Params], mujoco.MjModel]:
+    """The ``Robot.model`` loader of a generated scenario: ``build(n_segs)``; ``xml_file`` is
+    refused (the model is generated from ``agent_conf``)."""
+
+    def load(p: Params) -> mujoco.MjModel:
+        if p.get("xml_file"):
+            raise ValueError(
+                f"{scenario} generates its model from agent_conf; xml_file is not supported"
+            )
+        return build(n_segs)
+
+    return load
 
 
 def _check_segments(n_segs: int) -> None:

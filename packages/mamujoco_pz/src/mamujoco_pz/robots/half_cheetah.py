@@ -4,29 +4,23 @@ from __future__ import annotations
 
 from mamujoco_pz.graph import Joint
 from mamujoco_pz.robots.base import (
-    Robot,
     chain_edges,
-    model_from_asset,
+    gymnasium_robot,
+    planar_root,
     qpos_qvel_state,
     uniform_normal_reset,
 )
-from mamujoco_pz.robots.locomotion import X_INFO_KEYS, Locomotion, root_x, x_infos
+from mamujoco_pz.robots.locomotion import X_INFOS, Locomotion, root_x
 
 # Back leg then front leg, in actuator order; addresses count from the end of qpos / qvel.
 _LEGS = ("bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot")
 JOINTS = tuple(Joint(name, i - 6, i - 6, i) for i, name in enumerate(_LEGS))
 
-# The root's x position is not observed (v5 excludes it); z and pitch are.
-GLOBALS = (
-    Joint("root_x", 0, 0, None, extra={"qpos": ()}),
-    Joint("root_z", 1, 1, None),
-    Joint("root_y", 2, 2, None),
-)
+GLOBALS = planar_root()
 
-ROBOT = Robot(
-    name="HalfCheetah",
-    gym_id="HalfCheetah-v5",
-    model=model_from_asset("half_cheetah.xml"),
+ROBOT = gymnasium_robot(
+    "HalfCheetah",
+    "half_cheetah.xml",
     frame_skip=5,
     joints=JOINTS,
     # foot - shin - thigh (back) - thigh (front) - shin - foot
@@ -40,9 +34,7 @@ ROBOT = Robot(
     },
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=1),
-    dynamics=Locomotion(
-        position=root_x, reset=uniform_normal_reset, infos=x_infos, info_names=X_INFO_KEYS
-    ),
+    dynamics=Locomotion(position=root_x, reset=uniform_normal_reset, infos=X_INFOS),
     params={
         "forward_reward_weight": 1.0,
         "ctrl_cost_weight": 0.1,

@@ -14,22 +14,16 @@ import numpy as np
 from mamujoco_pz.graph import Joint
 from mamujoco_pz.robots.base import (
     Params,
-    Robot,
     chain_edges,
-    model_from_asset,
+    gymnasium_robot,
+    in_range,
+    planar_root,
     qpos_qvel_state,
-    uniform_reset,
 )
-from mamujoco_pz.robots.locomotion import X_Z_INFO_KEYS, Locomotion, root_x, x_z_infos
+from mamujoco_pz.robots.locomotion import planar_upright, planar_walker
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
-
-
-def _in_range(x: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
-    """Strictly inside ``(low, high)``, as the v5 health checks compare."""
-    low, high = bounds
-    return (low < x) & (x < high)
 
 
 def healthy(sim: Simulator, p: Params) -> np.ndarray:
@@ -37,10 +31,8 @@ def healthy(sim: Simulator, p: Params) -> np.ndarray:
     qpos, qvel = sim.field("qpos"), sim.field("qvel")
     # state_vector() is concat(qpos, qvel); [2:] drops the root's x and z.
     state = np.concatenate([qpos[:, 2:], qvel], axis=1)
-    ok_state = _in_range(state, p["healthy_state_range"]).all(axis=1)
-    ok_z = _in_range(qpos[:, 1], p["healthy_z_range"])
-    ok_angle = _in_range(qpos[:, 2], p["healthy_angle_range"])
-    return ok_state & ok_z & ok_angle
+    ok_state = in_range(state, p["healthy_state_range"]).all(axis=1)
+    return ok_state & planar_upright(sim, p)
 
 
 def _clipped_velocity(qvel: int) -> dict[str, tuple[tuple[str, int], ...]]:
@@ -53,17 +45,12 @@ JOINTS = tuple(
     Joint(name, i - 3, i - 3, i, extra=_clipped_velocity(i - 3)) for i, name in enumerate(_LEG)
 )
 
-# The root's x position is not observed (v5 excludes it); its velocities are, clipped.
-GLOBALS = (
-    Joint("root_x", 0, 0, None, extra={"qpos": (), **_clipped_velocity(0)}),
-    Joint("root_z", 1, 1, None, extra=_clipped_velocity(1)),
-    Joint("root_y", 2, 2, None, extra=_clipped_velocity(2)),
-)
+# The root's velocities are observed clipped.
+GLOBALS = planar_root(_clipped_velocity)
 
-ROBOT = Robot(
-    name="Hopper",
-    gym_id="Hopper-v5",
-    model=model_from_asset("hopper.xml"),
+ROBOT = gymnasium_robot(
+    "Hopper",
+    "hopper.xml",
     frame_skip=4,
     joints=JOINTS,
     edges=chain_edges(("foot_joint", "leg_joint", "thigh_joint")),
@@ -71,13 +58,7 @@ ROBOT = Robot(
     partitions={"3x1": tuple((name,) for name in _LEG)},
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
-    dynamics=Locomotion(
-        position=root_x,
-        reset=uniform_reset,
-        healthy=healthy,
-        infos=x_z_infos,
-        info_names=X_Z_INFO_KEYS,
-    ),
+    dynamics=planar_walker(healthy),
     params={
         "forward_reward_weight": 1.0,
         "ctrl_cost_weight": 1e-3,

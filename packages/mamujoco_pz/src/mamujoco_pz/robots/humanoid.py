@@ -19,8 +19,16 @@ import mujoco
 import numpy as np
 
 from mamujoco_pz.graph import Joint, Ref
-from mamujoco_pz.robots.base import Params, Robot, model_from_asset, uniform_reset
-from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, mass_center_xy, xy_infos
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Params,
+    Robot,
+    free_root,
+    gymnasium_robot,
+    in_range,
+    uniform_reset,
+)
+from mamujoco_pz.robots.locomotion import XY_INFOS, Locomotion, mass_center_xy
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
@@ -79,17 +87,8 @@ EDGES = tuple(
     )
 )
 
-ROOT = Joint(
-    "root",
-    None,
-    None,
-    None,
-    extra={
-        "qpos": tuple(("qpos", i) for i in range(2, 7)),
-        "qvel": tuple(("qvel", i) for i in range(6)),
-    },
-)
-"""The free torso: its height and orientation, and its six velocities (x, y are not observed)."""
+ROOT = free_root("root", None)
+"""The free torso."""
 
 PARTITIONS = {
     "9|8": (
@@ -130,9 +129,7 @@ def state_refs(model: mujoco.MjModel, p: Params) -> list[Ref]:
 
 def healthy(sim: Simulator, p: Params) -> np.ndarray:
     """Humanoid v5: the torso height strictly inside ``healthy_z_range``."""
-    low, high = p["healthy_z_range"]
-    z = sim.field("qpos")[:, 2]
-    return (low < z) & (z < high)
+    return in_range(sim.field("qpos")[:, 2], p["healthy_z_range"])
 
 
 PARAMS: dict[str, Any] = {
@@ -148,27 +145,37 @@ PARAMS: dict[str, Any] = {
 }
 """Humanoid v5's task parameters and their defaults."""
 
-ROBOT = Robot(
-    name="Humanoid",
-    gym_id="Humanoid-v5",
-    model=model_from_asset("humanoid.xml"),
-    frame_skip=5,
-    joints=JOINTS,
-    edges=EDGES,
-    global_joints=(ROOT,),
-    partitions=PARTITIONS,
-    local_categories=LOCAL_CATEGORIES,
-    state_refs=state_refs,
-    dynamics=Locomotion(
+
+def humanoid_robot(name: str, asset: str, dynamics: Dynamics, params: Params) -> Robot:
+    """A task on the Humanoid body (Humanoid, HumanoidStandup): this module's joint graph,
+    partitions and v5 observation, with the task's asset, rules and parameters."""
+    return gymnasium_robot(
+        name,
+        asset,
+        frame_skip=5,
+        joints=JOINTS,
+        edges=EDGES,
+        global_joints=(ROOT,),
+        partitions=PARTITIONS,
+        local_categories=LOCAL_CATEGORIES,
+        state_refs=state_refs,
+        dynamics=dynamics,
+        params=params,
+        # The contact cost reads cfrc_ext even when the observation does not.
+        rne_post_constraint=True,
+    )
+
+
+ROBOT = humanoid_robot(
+    "Humanoid",
+    "humanoid.xml",
+    Locomotion(
         position=mass_center_xy,
         reset=uniform_reset,
         healthy=healthy,
         contact="humanoid",
         ctrl_on_data=True,
-        infos=xy_infos,
-        info_names=XY_INFO_KEYS,
+        infos=XY_INFOS,
     ),
-    params=PARAMS,
-    max_episode_steps=1000,
-    rne_post_constraint=True,
+    PARAMS,
 )

@@ -23,24 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mamujoco_pz.robots.base import (
-    Dynamics,
-    Params,
-    Robot,
-    clip,
-    model_from_asset,
-    row_sum,
-    uniform_reset,
-)
-from mamujoco_pz.robots.humanoid import (
-    EDGES,
-    JOINTS,
-    LOCAL_CATEGORIES,
-    OBS_FLAGS,
-    PARTITIONS,
-    ROOT,
-    state_refs,
-)
+from mamujoco_pz.robots.base import Dynamics, Params, clip, row_sum, uniform_reset
+from mamujoco_pz.robots.humanoid import OBS_FLAGS, humanoid_robot
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
@@ -90,19 +74,4 @@ PARAMS: dict[str, Any] = {
 }
 """HumanoidStandup v5's task parameters and their defaults."""
 
-ROBOT = Robot(
-    name="HumanoidStandup",
-    gym_id="HumanoidStandup-v5",
-    model=model_from_asset("humanoidstandup.xml"),
-    frame_skip=5,
-    joints=JOINTS,
-    edges=EDGES,
-    global_joints=(ROOT,),
-    partitions=PARTITIONS,
-    local_categories=LOCAL_CATEGORIES,
-    state_refs=state_refs,
-    dynamics=StandupDynamics(),
-    params=PARAMS,
-    max_episode_steps=1000,
-    rne_post_constraint=True,
-)
+ROBOT = humanoid_robot("HumanoidStandup", "humanoidstandup.xml", StandupDynamics(), PARAMS)

@@ -19,13 +19,21 @@ the last bit for a float64 action.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from mamujoco_pz.robots.base import Dynamics, Params, clip, ctrl_cost, row_norm2
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Params,
+    clip,
+    ctrl_cost,
+    in_range,
+    row_norm2,
+    uniform_reset,
+)
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
@@ -93,9 +101,29 @@ def xy_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-X_INFO_KEYS = ("x_position",)
-X_Z_INFO_KEYS = ("x_position", "z_distance_from_origin")
-XY_INFO_KEYS = ("x_position", "y_position", "distance_from_origin", "y_velocity")
+@dataclass(frozen=True)
+class Infos:
+    """A robot's v5 infos beyond ``x_velocity``: their names and the function computing them."""
+
+    keys: tuple[str, ...]
+    fn: InfoFn
+
+
+X_INFOS = Infos(("x_position",), x_infos)
+X_Z_INFOS = Infos(("x_position", "z_distance_from_origin"), x_z_infos)
+XY_INFOS = Infos(("x_position", "y_position", "distance_from_origin", "y_velocity"), xy_infos)
+
+
+# -- health checks ------------------------------------------------------------------------------
+
+
+def planar_upright(sim: Simulator, p: Params) -> np.ndarray:
+    """The planar torso's height ``qpos[1]`` and pitch ``qpos[2]`` strictly inside
+    ``healthy_z_range`` and ``healthy_angle_range`` (Walker2d v5; Hopper v5 checks more)."""
+    qpos = sim.field("qpos")
+    return in_range(qpos[:, 1], p["healthy_z_range"]) & in_range(
+        qpos[:, 2], p["healthy_angle_range"]
+    )
 
 
 # -- the task -----------------------------------------------------------------------------------
@@ -114,7 +142,6 @@ class Locomotion(Dynamics):
         ctrl_on_data: Take the control cost on ``data.ctrl`` as Humanoid v5 does (the same
             values as the action, in float64) instead of the action as given.
         infos: The other v5 infos (positions); reported at reset too, with zero velocity.
-        info_names: The keys ``infos`` returns.
     """
 
     position: PositionFn
@@ -122,8 +149,7 @@ class Locomotion(Dynamics):
     healthy: HealthFn | None = None
     contact: str | None = None
     ctrl_on_data: bool = False
-    infos: InfoFn | None = None
-    info_names: tuple[str, ...] = field(default=())
+    infos: Infos | None = None
 
     def __post_init__(self) -> None:
         keys = ["reward_forward", "reward_ctrl"]
@@ -132,7 +158,7 @@ class Locomotion(Dynamics):
         if self.healthy is not None:
             keys.append("reward_survive")
         self.reward_keys = tuple(keys)
-        self.info_keys = ("x_velocity", *self.info_names)
+        self.info_keys = ("x_velocity", *(self.infos.keys if self.infos is not None else ()))
 
     def pre_step(self, sim: Simulator, p: Params) -> Any:
         return self.position(sim, p).copy()
@@ -179,5 +205,11 @@ class Locomotion(Dynamics):
     def _infos(self, sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
         out = {"x_velocity": velocity[:, 0]}
         if self.infos is not None:
-            out.update(self.infos(sim, velocity))
+            out.update(self.infos.fn(sim, velocity))
         return out
+
+
+def planar_walker(healthy: HealthFn) -> Locomotion:
+    """Hopper and Walker2d v5: forward along the root's x, ``U(-scale, scale)`` reset noise, the
+    health check ``healthy``, the x and z infos."""
+    return Locomotion(position=root_x, reset=uniform_reset, healthy=healthy, infos=X_Z_INFOS)

@@ -30,33 +30,22 @@ Differences from ``mamujoco_v1`` (whose observations we match where it is right)
 
 from __future__ import annotations
 
-import functools
-from typing import TYPE_CHECKING
-
 from mamujoco_pz.graph import Joint
-from mamujoco_pz.robots import ant, generated_assets
-from mamujoco_pz.robots.base import Params, Robot
-from mamujoco_pz.robots.generated_assets import ant_body_ids
-
-if TYPE_CHECKING:
-    import mujoco
+from mamujoco_pz.robots import ant
+from mamujoco_pz.robots.base import Robot, free_root
+from mamujoco_pz.robots.generated_assets import (
+    ant_body_ids,
+    generated_model,
+    generated_robot,
+    many_segment_ant,
+)
 
 _ACTION_ORDER = ("hip2", "ankle2", "hip1", "ankle1")
 """Per segment, the joints in the order of an agent's action vector (mamujoco_v1's layout)."""
 _MOTOR_ORDER = ("hip1", "ankle1", "hip2", "ankle2")
 """Per segment, the joints in qpos / motor order (as generated)."""
 
-ROOT = Joint(
-    "free",
-    0,
-    0,
-    None,
-    extra={
-        "qpos": tuple(("qpos", i) for i in range(2, 7)),
-        "qvel": tuple(("qvel", i) for i in range(6)),
-        "cfrc_ext": tuple(("cfrc_ext_clip1", 6 * 1 + j) for j in range(6)),
-    },
-)
+ROOT = free_root("free", 0, cfrc_ext=tuple(("cfrc_ext_clip1", 6 * 1 + j) for j in range(6)))
 """The free root: height and orientation, its 6 velocities, the torso's clipped external force."""
 
 
@@ -93,30 +82,7 @@ def segment_edges(segment: int) -> tuple[frozenset[str], ...]:
     return tuple(edges)
 
 
-def _model(n_segs: int):
-    def load(p: Params) -> mujoco.MjModel:
-        if p.get("xml_file"):
-            raise ValueError(
-                "ManyAgentAnt generates its model from agent_conf; xml_file is not supported"
-            )
-        return generated_assets.many_segment_ant(n_segs)
-
-    return load
-
-
-def robot(agent_conf: str | None) -> Robot:
-    """The ManyAgentAnt robot for ``agent_conf = "NxM"`` (its only partition).
-
-    Raises:
-        ValueError: ``agent_conf`` is not ``"NxM"`` with integers N, M >= 1.
-    """
-    generated_assets.parse_agent_conf("ManyAgentAnt", agent_conf)
-    return _robot(agent_conf)
-
-
-@functools.lru_cache(maxsize=64)
-def _robot(agent_conf: str) -> Robot:
-    n_agents, per_agent = generated_assets.parse_agent_conf("ManyAgentAnt", agent_conf)
+def _robot(agent_conf: str, n_agents: int, per_agent: int) -> Robot:
     n_segs = n_agents * per_agent
     joints = tuple(j for s in range(n_segs) for j in segment_joints(s, n_segs))
     agents = tuple(
@@ -130,7 +96,7 @@ def _robot(agent_conf: str) -> Robot:
     return Robot(
         name="ManyAgentAnt",
         gym_id="Ant-v5",
-        model=_model(n_segs),
+        model=generated_model("ManyAgentAnt", many_segment_ant, n_segs),
         frame_skip=5,
         joints=joints,
         edges=tuple(e for s in range(n_segs) for e in segment_edges(s)),
@@ -146,3 +112,7 @@ def _robot(agent_conf: str) -> Robot:
         # The contact cost reads cfrc_ext even when the observation does not.
         rne_post_constraint=True,
     )
+
+
+robot = generated_robot("ManyAgentAnt", _robot)
+"""The ManyAgentAnt robot for ``agent_conf = "NxM"`` (its only partition)."""

@@ -22,7 +22,12 @@ import mujoco
 import numpy as np
 
 from mamujoco_pz.graph import Joint, Ref
-from mamujoco_pz.robots.base import Dynamics, Params, Robot, chain_edges, model_from_asset
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Params,
+    chain_edges,
+    gymnasium_robot,
+)
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
@@ -98,10 +103,9 @@ GLOBALS = tuple(
     for label, body in (("tips_arm", TIPS_ARM), ("object", OBJECT), ("goal", GOAL))
 )
 
-ROBOT = Robot(
-    name="Pusher",
-    gym_id="Pusher-v5",
-    model=model_from_asset("pusher_v5.xml"),
+ROBOT = gymnasium_robot(
+    "Pusher",
+    "pusher_v5.xml",
     frame_skip=5,
     joints=JOINTS,
     edges=chain_edges(_ARM),

@@ -18,7 +18,7 @@ import numpy as np
 
 from mamujoco_pz.features import DerivedChannel
 from mamujoco_pz.graph import Joint, Ref
-from mamujoco_pz.robots.base import Dynamics, Params, Robot, model_from_asset
+from mamujoco_pz.robots.base import Dynamics, Params, gymnasium_robot
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
@@ -98,10 +98,9 @@ GLOBALS = (
     Joint("target_y", -1, -1, None, extra={"qvel": ()}),
 )
 
-ROBOT = Robot(
-    name="Reacher",
-    gym_id="Reacher-v5",
-    model=model_from_asset("reacher.xml"),
+ROBOT = gymnasium_robot(
+    "Reacher",
+    "reacher.xml",
     frame_skip=2,
     joints=JOINTS,
     edges=(frozenset({"joint0", "joint1"}),),

@@ -9,15 +9,19 @@ the front tip's rotation ``free_body_rot``.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from mamujoco_pz.graph import Joint
-from mamujoco_pz.robots.base import Robot, model_from_asset, qpos_qvel_state, uniform_reset
-from mamujoco_pz.robots.locomotion import XY_INFO_KEYS, Locomotion, root_xy, xy_infos
+from mamujoco_pz.robots.base import (
+    gymnasium_robot,
+    qpos_qvel_state,
+    uniform_reset,
+)
+from mamujoco_pz.robots.locomotion import XY_INFOS, Locomotion, root_xy
 
-if TYPE_CHECKING:
-    pass
+DYNAMICS = Locomotion(position=root_xy, reset=uniform_reset, infos=XY_INFOS)
+"""Swimmer v5's reward and reset (shared with ManyAgentSwimmer)."""
 
+PARAMS = {"forward_reward_weight": 1.0, "ctrl_cost_weight": 1e-4, "reset_noise_scale": 0.1}
+"""Swimmer v5's task parameters and their defaults."""
 
 # Reference labels; qpos / qvel addresses count from the end.
 JOINTS = (
@@ -27,10 +31,9 @@ JOINTS = (
 
 GLOBALS = (Joint("free_body_rot", 2, 2, None),)
 
-ROBOT = Robot(
-    name="Swimmer",
-    gym_id="Swimmer-v5",
-    model=model_from_asset("swimmer.xml"),
+ROBOT = gymnasium_robot(
+    "Swimmer",
+    "swimmer.xml",
     frame_skip=4,
     joints=JOINTS,
     edges=(frozenset({"rot2", "rot3"}),),
@@ -38,12 +41,6 @@ ROBOT = Robot(
     partitions={"2x1": (("rot2",), ("rot3",))},
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=2),
-    dynamics=Locomotion(
-        position=root_xy, reset=uniform_reset, infos=xy_infos, info_names=XY_INFO_KEYS
-    ),
-    params={
-        "forward_reward_weight": 1.0,
-        "ctrl_cost_weight": 1e-4,
-        "reset_noise_scale": 0.1,
-    },
+    dynamics=DYNAMICS,
+    params=PARAMS,
 )

@@ -17,32 +17,14 @@ observation (our ``state()``) clips all of ``qvel`` to [-10, 10].
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-import numpy as np
-
 from mamujoco_pz.graph import Joint
 from mamujoco_pz.robots.base import (
-    Params,
-    Robot,
     chain_edges,
-    model_from_asset,
+    gymnasium_robot,
+    planar_root,
     qpos_qvel_state,
-    uniform_reset,
 )
-from mamujoco_pz.robots.locomotion import X_Z_INFO_KEYS, Locomotion, root_x, x_z_infos
-
-if TYPE_CHECKING:
-    from mamujoco_pz.simulator import Simulator
-
-
-def healthy(sim: Simulator, p: Params) -> np.ndarray:
-    """Walker2d v5: the torso height and pitch strictly inside their ranges."""
-    qpos = sim.field("qpos")
-    (zlo, zhi), (alo, ahi) = p["healthy_z_range"], p["healthy_angle_range"]
-    z, angle = qpos[:, 1], qpos[:, 2]
-    return (zlo < z) & (z < zhi) & (alo < angle) & (angle < ahi)
-
+from mamujoco_pz.robots.locomotion import planar_upright, planar_walker
 
 # Actuator order; addresses count from the end of qpos / qvel.
 _ACTUATED = (
@@ -55,17 +37,11 @@ _ACTUATED = (
 )
 JOINTS = tuple(Joint(name, i - 6, i - 6, i) for i, name in enumerate(_ACTUATED))
 
-# The root's x position is not observed (v5 excludes it); z, pitch and all velocities are.
-GLOBALS = (
-    Joint("root_x", 0, 0, None, extra={"qpos": ()}),
-    Joint("root_z", 1, 1, None),
-    Joint("root_y", 2, 2, None),
-)
+GLOBALS = planar_root()
 
-ROBOT = Robot(
-    name="Walker2d",
-    gym_id="Walker2d-v5",
-    model=model_from_asset("walker2d_v5.xml"),
+ROBOT = gymnasium_robot(
+    "Walker2d",
+    "walker2d_v5.xml",
     frame_skip=4,
     joints=JOINTS,
     edges=chain_edges(
@@ -93,13 +69,7 @@ ROBOT = Robot(
     },
     local_categories=(("qpos", "qvel"), ("qpos",)),
     state_refs=qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
-    dynamics=Locomotion(
-        position=root_x,
-        reset=uniform_reset,
-        healthy=healthy,
-        infos=x_z_infos,
-        info_names=X_Z_INFO_KEYS,
-    ),
+    dynamics=planar_walker(planar_upright),
     params={
         "forward_reward_weight": 1.0,
         "ctrl_cost_weight": 1e-3,
