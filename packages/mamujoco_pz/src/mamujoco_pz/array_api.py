@@ -12,23 +12,8 @@ with arrays, auto-reset in the same step. It has two implementations:
 Over :class:`~mamujoco_pz.mamujoco.MaMuJoCoEnv` the two give identical arrays for the same seed
 (``tests/mamujoco_pz/test_array_api.py`` pins this).
 
-Why there is no SuperSuit backend: ``supersuit.pettingzoo_env_to_vec_env_v1`` +
-``concat_vec_envs_v1`` (checked with SuperSuit 3.11) cannot be made to follow this contract
-exactly, even where all agents share one space:
-
-* the step's infos of a copy that ends are merged with its reset infos, reset keys winning
-  (``{**step_info, **reset_info}``), so the infos of the ending step are lost wherever the keys
-  overlap (in the matrix game, every key, every step);
-* rewards pass through ``float32`` (in ``MarkovVectorEnv`` and in the shared memory of the
-  multi-process version), so the float64 team reward cannot be recovered;
-* with ``num_cpus > 1`` process ``p`` is reset with ``seed + p`` and its copies ``j`` with
-  ``seed + p + j``: copies get repeated seeds instead of ``seed + i``;
-* the copies live in worker processes behind a Gymnasium ``VectorEnv``, which has no
-  ``state()``, so neither ``state()`` nor ``final_state`` can be provided.
-
-(Its auto-reset itself is same-step style: the reset observations are returned and the last
-ones are in each agent's ``infos[k]["terminal_observation"]``; Gymnasium's own vector envs
-default to the next-step convention instead.)
+There is no SuperSuit backend: its vector wrappers cannot meet this contract (see
+``docs/integrations.md``, "SuperSuit").
 """
 
 from __future__ import annotations

@@ -99,6 +99,19 @@ def in_range(x: np.ndarray, bounds: tuple[float, float], inclusive: bool = False
     return (low < x) & (x < high)
 
 
+def arm_control_reward(action: np.ndarray, p: Params) -> np.ndarray:
+    """``-reward_control_weight * sum(action**2)`` per copy (Reacher and Pusher v5)."""
+    return -np.square(action).sum(axis=1) * p["reward_control_weight"]
+
+
+def arm_qvel_reset(rng: np.random.Generator, init_qvel: np.ndarray, still: int) -> np.ndarray:
+    """Reacher and Pusher v5: ``U(-0.005, 0.005)`` noise on qvel, the last ``still`` entries (the
+    target's or the object's and the goal's) at rest."""
+    qvel = init_qvel + rng.uniform(low=-0.005, high=0.005, size=init_qvel.size)
+    qvel[-still:] = 0.0
+    return qvel
+
+
 def clip(x: np.ndarray | float, low: float, high: float) -> np.ndarray:
     """``np.clip`` (same values, NaN included) without its Python-level overhead."""
     return np.minimum(np.maximum(x, low), high)

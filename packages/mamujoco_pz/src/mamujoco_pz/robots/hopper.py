@@ -18,7 +18,6 @@ from mamujoco_pz.robots.base import (
     gymnasium_robot,
     in_range,
     planar_root,
-    qpos_qvel_state,
 )
 from mamujoco_pz.robots.locomotion import planar_upright, planar_walker
 
@@ -56,17 +55,10 @@ ROBOT = gymnasium_robot(
     edges=chain_edges(("foot_joint", "leg_joint", "thigh_joint")),
     global_joints=GLOBALS,
     partitions={"3x1": tuple((name,) for name in _LEG)},
-    local_categories=(("qpos", "qvel"), ("qpos",)),
-    state_refs=qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
-    dynamics=planar_walker(healthy),
-    params={
-        "forward_reward_weight": 1.0,
-        "ctrl_cost_weight": 1e-3,
-        "healthy_reward": 1.0,
-        "terminate_when_unhealthy": True,
-        "healthy_state_range": (-100.0, 100.0),
-        "healthy_z_range": (0.7, float("inf")),
-        "healthy_angle_range": (-0.2, 0.2),
-        "reset_noise_scale": 5e-3,
-    },
+    **planar_walker(
+        healthy,
+        healthy_state_range=(-100.0, 100.0),
+        healthy_z_range=(0.7, float("inf")),
+        healthy_angle_range=(-0.2, 0.2),
+    ),
 )

@@ -31,6 +31,7 @@ from mamujoco_pz.robots.base import (
     clip,
     ctrl_cost,
     in_range,
+    qpos_qvel_state,
     row_norm2,
     uniform_reset,
 )
@@ -209,7 +210,23 @@ class Locomotion(Dynamics):
         return out
 
 
-def planar_walker(healthy: HealthFn) -> Locomotion:
-    """Hopper and Walker2d v5: forward along the root's x, ``U(-scale, scale)`` reset noise, the
-    health check ``healthy``, the x and z infos."""
-    return Locomotion(position=root_x, reset=uniform_reset, healthy=healthy, infos=X_Z_INFOS)
+def planar_walker(healthy: HealthFn, **health_ranges: tuple[float, float]) -> dict[str, Any]:
+    """The :class:`~mamujoco_pz.robots.base.Robot` fields Hopper and Walker2d v5 share: forward
+    along the root's x, ``U(-scale, scale)`` reset noise, the health check ``healthy`` with the
+    robot's ``health_ranges`` defaults, x and z infos, the v5 observation (``qvel`` clipped to
+    [-10, 10]) and ``mamujoco_v1``'s default observation categories."""
+    return {
+        "local_categories": (("qpos", "qvel"), ("qpos",)),
+        "state_refs": qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
+        "dynamics": Locomotion(
+            position=root_x, reset=uniform_reset, healthy=healthy, infos=X_Z_INFOS
+        ),
+        "params": {
+            "forward_reward_weight": 1.0,
+            "ctrl_cost_weight": 1e-3,
+            "healthy_reward": 1.0,
+            "terminate_when_unhealthy": True,
+            **health_ranges,
+            "reset_noise_scale": 5e-3,
+        },
+    }

@@ -25,6 +25,8 @@ from mamujoco_pz.graph import Joint, Ref
 from mamujoco_pz.robots.base import (
     Dynamics,
     Params,
+    arm_control_reward,
+    arm_qvel_reset,
     chain_edges,
     gymnasium_robot,
 )
@@ -63,7 +65,7 @@ class Pushing(Dynamics):
         obj = xpos[:, OBJECT]
         near = -np.linalg.norm(obj - xpos[:, TIPS_ARM], axis=1) * p["reward_near_weight"]
         dist = -np.linalg.norm(obj - xpos[:, GOAL], axis=1) * p["reward_dist_weight"]
-        ctrl = -np.square(action).sum(axis=1) * p["reward_control_weight"]
+        ctrl = arm_control_reward(action, p)
         parts = {"reward_dist": dist, "reward_ctrl": ctrl, "reward_near": near}
         return dist + ctrl + near, parts, {}
 
@@ -82,9 +84,7 @@ class Pushing(Dynamics):
                 break
         qpos[-4:-2] = cylinder
         qpos[-2:] = goal
-        qvel = init_qvel + rng.uniform(low=-0.005, high=0.005, size=init_qvel.size)
-        qvel[-4:] = 0.0
-        return qpos, qvel
+        return qpos, arm_qvel_reset(rng, init_qvel, still=4)
 
 
 def state_refs(model: mujoco.MjModel, p: Params) -> list[Ref]:

@@ -18,7 +18,13 @@ import numpy as np
 
 from mamujoco_pz.features import DerivedChannel
 from mamujoco_pz.graph import Joint, Ref
-from mamujoco_pz.robots.base import Dynamics, Params, gymnasium_robot
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Params,
+    arm_control_reward,
+    arm_qvel_reset,
+    gymnasium_robot,
+)
 
 if TYPE_CHECKING:
     from mamujoco_pz.simulator import Simulator
@@ -46,7 +52,7 @@ class Reaching(Dynamics):
         self, sim: Simulator, before: Any, action: np.ndarray, p: Params
     ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         dist = -np.linalg.norm(_fingertip_dist(sim.field), axis=1) * p["reward_dist_weight"]
-        ctrl = -np.square(action).sum(axis=1) * p["reward_control_weight"]
+        ctrl = arm_control_reward(action, p)
         return dist + ctrl, {"reward_dist": dist, "reward_ctrl": ctrl}, {}
 
     def reset_state(
@@ -60,9 +66,7 @@ class Reaching(Dynamics):
             if np.linalg.norm(goal) < 0.2:
                 break
         qpos[-2:] = goal
-        qvel = init_qvel + rng.uniform(low=-0.005, high=0.005, size=init_qvel.size)
-        qvel[-2:] = 0.0
-        return qpos, qvel
+        return qpos, arm_qvel_reset(rng, init_qvel, still=2)
 
 
 def state_refs(model: mujoco.MjModel, p: Params) -> list[Ref]:

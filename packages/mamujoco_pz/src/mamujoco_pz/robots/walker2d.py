@@ -22,7 +22,6 @@ from mamujoco_pz.robots.base import (
     chain_edges,
     gymnasium_robot,
     planar_root,
-    qpos_qvel_state,
 )
 from mamujoco_pz.robots.locomotion import planar_upright, planar_walker
 
@@ -67,16 +66,5 @@ ROBOT = gymnasium_robot(
         ),
         "6x1": tuple((name,) for name in _ACTUATED),
     },
-    local_categories=(("qpos", "qvel"), ("qpos",)),
-    state_refs=qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
-    dynamics=planar_walker(planar_upright),
-    params={
-        "forward_reward_weight": 1.0,
-        "ctrl_cost_weight": 1e-3,
-        "healthy_reward": 1.0,
-        "terminate_when_unhealthy": True,
-        "healthy_z_range": (0.8, 2.0),
-        "healthy_angle_range": (-1.0, 1.0),
-        "reset_noise_scale": 5e-3,
-    },
+    **planar_walker(planar_upright, healthy_z_range=(0.8, 2.0), healthy_angle_range=(-1.0, 1.0)),
 )
