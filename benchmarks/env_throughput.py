@@ -1,15 +1,22 @@
 """Environment throughput: steps/s of raw MuJoCo, Gymnasium v5, mamujoco_v1 and mamujoco_pz.
 
-Single-env tables: every column steps the same robot in one process. The columns are interleaved
-(a few short rounds, each running every column once, in a rotating order) and the median round is
-reported, so that slow drifts of the machine hit every column alike. Actions are pre-generated
-(zeros or uniform in the ctrlrange) and pre-split into per-agent dicts, so neither the RNG nor the
-action conversion is timed; episodes auto-reset when they end.
+Method (both sections): the columns of a task run in one process, interleaved: 10-15 rounds, each
+running a short block of every column, in a rotating order. Every ratio (ours against raw
+physics, ours against mamujoco_v1) is computed *within* a round, one value per round, and the
+median and the range (min-max) of those per-round ratios are reported; steps/s are medians over
+the rounds. On a shared, noisy machine a slow drift or a burst of other load then hits both
+sides of a ratio alike, and the range shows how much a figure can be trusted.
 
-Vector section: env steps/s (copies x step calls per second) of ``MaMuJoCoVectorEnv`` for
-N copies on T threads, next to raw single-thread physics, one mamujoco_v1 env and mamujoco_v1
-through SuperSuit's ``concat_vec_envs_v1``, measured in the same interleaved way with a time
-budget per cell, printed as a table and plotted (``docs/img/env_throughput.png``).
+Single-env tables: every column steps the same robot. Actions are pre-generated (zeros or uniform
+in the ctrlrange) and pre-split into per-agent dicts, so neither the RNG nor the action
+conversion is timed; episodes auto-reset when they end. ``--clock cpu`` times the single-env
+blocks with the calling thread's CPU time (``time.thread_time``) instead of the wall clock, which
+leaves out the time other processes take the core (every column runs on the calling thread).
+
+Vector section: env steps/s (copies x step calls per second, wall clock) of
+``MaMuJoCoVectorEnv`` for N copies on T threads, next to raw single-thread physics, one
+mamujoco_v1 env and mamujoco_v1 through SuperSuit's ``concat_vec_envs_v1``, with a time budget per
+cell, printed as a table and plotted (``docs/img/env_throughput.png``).
 
     PYTHONPATH=packages/mamujoco_pz/src python benchmarks/env_throughput.py --tasks HalfCheetah
 
@@ -206,9 +213,14 @@ def _actions(nu: int, ctrlrange: np.ndarray, kind: str, steps: int, seed: int) -
 
 
 def measure(
-    columns: dict[str, Column], kind: str, steps: int, rounds: int, warmup: int
-) -> dict[str, float]:
-    """Median steps/s over ``rounds`` interleaved rounds of ``steps`` steps per column."""
+    columns: dict[str, Column],
+    kind: str,
+    steps: int,
+    rounds: int,
+    warmup: int,
+    clock: Callable[[], float] = time.perf_counter,
+) -> dict[str, list[float]]:
+    """Steps/s of every column in each of ``rounds`` interleaved rounds of ``steps`` steps."""
     some = next(iter(columns.values()))
     actions = _actions(some.nu, some.ctrlrange, kind, steps, seed=0)
     prepared = {name: col.prepare(actions) for name, col in columns.items()}
@@ -218,13 +230,21 @@ def measure(
     rates: dict[str, list[float]] = {name: [] for name in names}
     for r in range(rounds):
         for name in names[r % len(names) :] + names[: r % len(names)]:
-            start = time.perf_counter()
+            start = clock()
             columns[name].loop(prepared[name])
-            rates[name].append(steps / (time.perf_counter() - start))
-    return {name: statistics.median(v) for name, v in rates.items()}
+            rates[name].append(steps / (clock() - start))
+    return rates
+
+
+def spread(values: Sequence[float | None]) -> tuple[float | None, float | None, float | None]:
+    """``(median, min, max)`` of the per-round values (None if a round has none)."""
+    if not values or any(v is None for v in values):
+        return None, None, None
+    return statistics.median(values), min(values), max(values)
 
 
 def _overhead_us(rate: float | None, raw: float | None) -> float | None:
+    """Microseconds per step above raw physics."""
     return None if rate is None or raw is None else 1e6 * (1.0 / rate - 1.0 / raw)
 
 
@@ -240,7 +260,7 @@ VECTOR_THREADS = (1, 2)
 SUPERSUIT_COPIES = (8, 64)
 TARGET_AT = (64, 2)  # (copies, threads) where the targets below are read
 TARGETS = {  # task: (min x raw single-thread, min x mamujoco_v1), reported, never enforced
-    "HalfCheetah": (1.7, 6.0),
+    "HalfCheetah": (1.8, 6.5),
     "Ant": (1.3, None),
     "Humanoid": (1.3, None),
 }
@@ -360,9 +380,9 @@ def vector_cells(
     return cells, skipped
 
 
-def measure_cells(cells: dict[str, Cell], budget: float, rounds: int) -> dict[str, float]:
-    """Median env steps/s (copies x calls / s) over ``rounds`` interleaved rounds, each giving
-    every cell ``budget / rounds`` seconds (a cell finishes the call it is in)."""
+def measure_cells(cells: dict[str, Cell], budget: float, rounds: int) -> dict[str, list[float]]:
+    """Env steps/s (copies x calls / s) of every cell in each of ``rounds`` interleaved rounds,
+    each giving every cell ``budget / rounds`` seconds (a cell finishes the call it is in)."""
     slot = budget / rounds
     chunk = {}
     for label, cell in cells.items():
@@ -382,7 +402,16 @@ def measure_cells(cells: dict[str, Cell], budget: float, rounds: int) -> dict[st
                 cell.run(k)
                 calls += k
             rates[label].append(cell.copies * calls / elapsed)
-    return {label: statistics.median(v) for label, v in rates.items()}
+    return rates
+
+
+def _round_ratios(
+    per_round: dict[str, list[float]], label: str, ref: str
+) -> tuple[float | None, float | None, float | None]:
+    """Median and range of ``label``'s rate over ``ref``'s, one ratio per round."""
+    if ref not in per_round:
+        return None, None, None
+    return spread([a / b for a, b in zip(per_round[label], per_round[ref], strict=True)])
 
 
 def run_vector(
@@ -397,7 +426,8 @@ def run_vector(
     for task in tasks:
         cells, skip = vector_cells(task, copies, VECTOR_THREADS, ss_copies)
         skipped += skip
-        rate = measure_cells(cells, budget, rounds) if cells else {}
+        per_round = measure_cells(cells, budget, rounds) if cells else {}
+
         for label, cell in cells.items():
             records.append(
                 {
@@ -406,9 +436,11 @@ def run_vector(
                     "env": cell.env,
                     "copies": cell.copies,
                     "threads": cell.threads,
-                    "steps_per_s": rate[label],
-                    "x_raw": _ratio(rate[label], rate.get("raw")),
-                    "x_mamujoco_v1": _ratio(rate[label], rate.get("mamujoco_v1")),
+                    "steps_per_s": statistics.median(per_round[label]),
+                    **_spread_fields("x_raw", _round_ratios(per_round, label, "raw")),
+                    **_spread_fields(
+                        "x_mamujoco_v1", _round_ratios(per_round, label, "mamujoco_v1")
+                    ),
                 }
             )
         del cells  # free the copies (and their threads) before the next task
@@ -444,7 +476,7 @@ def target_lines(records: Sequence[dict[str, Any]], tasks: Sequence[Task]) -> li
                 continue
             value = rec[key]
             verdict = "n/a" if value is None else ("met" if value >= goal else "NOT met")
-            parts.append(f"{_fmt(value, '.2f')}x {name} (target >= {goal}x: {verdict})")
+            parts.append(f"{_fmt_spread(rec, key)}x {name} (target >= {goal}x: {verdict})")
         lines.append(f"{label} at N={n}, T={t}: " + ", ".join(parts))
     return lines
 
@@ -617,10 +649,14 @@ def table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 DEFAULT_PLOT = Path(__file__).resolve().parents[1] / "docs" / "img" / "env_throughput.png"
 
 
+CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}
+
+
 def run_single(
-    tasks: Sequence[Task], steps: int, rounds: int, warmup: int
+    tasks: Sequence[Task], steps: int, rounds: int, warmup: int, clock: str = "wall"
 ) -> tuple[list[dict[str, Any]], list[str]]:
-    """The single-env tables: one record per task and kind of actions."""
+    """The single-env tables: one record per task and kind of actions, with the ratios
+    ours/mamujoco_v1 (rate and overhead over raw) computed per round."""
     records, skipped = [], []
     for task in tasks:
         columns = {}
@@ -632,8 +668,23 @@ def run_single(
         if not columns:
             continue
         for kind in ("zero", "random"):
-            rate = dict.fromkeys(COLUMNS) | measure(columns, kind, steps, rounds, warmup)
+            per_round = measure(columns, kind, steps, rounds, warmup, CLOCKS[clock])
+            rounds_of = [
+                {c: (per_round[c][r] if c in per_round else None) for c in COLUMNS}
+                for r in range(rounds)
+            ]
+            rate = {c: statistics.median(per_round[c]) if c in per_round else None for c in COLUMNS}
             ovh = {c: _overhead_us(rate[c], rate["raw"]) for c in COLUMNS[1:]}
+            rate_ratio = spread([_ratio(x["ours"], x["mamujoco_v1"]) for x in rounds_of])
+            ovh_ratio = spread(
+                [
+                    _ratio(
+                        _overhead_us(x["ours"], x["raw"]),
+                        _overhead_us(x["mamujoco_v1"], x["raw"]),
+                    )
+                    for x in rounds_of
+                ]
+            )
             records.append(
                 {
                     "section": "single",
@@ -641,11 +692,23 @@ def run_single(
                     "actions": kind,
                     **{f"{c}_steps_per_s": rate[c] for c in COLUMNS},
                     **{f"{c}_overhead_us": ovh[c] for c in COLUMNS[1:]},
-                    "ours/v1_rate": _ratio(rate["ours"], rate["mamujoco_v1"]),
-                    "ours/v1_overhead": _ratio(ovh["ours"], ovh["mamujoco_v1"]),
+                    **_spread_fields("ours/v1_rate", rate_ratio),
+                    **_spread_fields("ours/v1_overhead", ovh_ratio),
                 }
             )
     return records, skipped
+
+
+def _spread_fields(name: str, values: tuple[float | None, ...]) -> dict[str, float | None]:
+    return dict(zip((name, f"{name}_min", f"{name}_max"), values, strict=True))
+
+
+def _fmt_spread(record: dict[str, Any], name: str) -> str:
+    """``median [min-max]`` of a per-round ratio."""
+    mid, low, high = record[name], record[f"{name}_min"], record[f"{name}_max"]
+    if mid is None:
+        return "n/a"
+    return f"{mid:.2f} [{low:.2f}-{high:.2f}]"
 
 
 def print_single(records: Sequence[dict[str, Any]]) -> None:
@@ -653,19 +716,23 @@ def print_single(records: Sequence[dict[str, Any]]) -> None:
     rate_rows = [
         [r["task"], r["actions"]]
         + [_fmt(r[f"{c}_steps_per_s"], ",.0f") for c in COLUMNS]
-        + [_fmt(r["ours/v1_rate"], ".2f")]
+        + [_fmt_spread(r, "ours/v1_rate")]
         for r in records
     ]
     ovh_headers = ["task", "actions", "gymnasium", "mamujoco_v1", "ours", "ours/v1"]
     ovh_rows = [
         [r["task"], r["actions"]]
         + [_fmt(r[f"{c}_overhead_us"], ".1f") for c in COLUMNS[1:]]
-        + [_fmt(r["ours/v1_overhead"], ".2f")]
+        + [_fmt_spread(r, "ours/v1_overhead")]
         for r in records
     ]
-    print("Throughput, env steps/s (higher is better)")
+    print("Throughput, env steps/s, median over the rounds (higher is better);")
+    print("ours/v1: the per-round ratio, median [min-max]")
     print(table(rate_headers, rate_rows))
-    print("\nOverhead over raw physics, us/step = 1/rate - 1/raw_rate (target: ours/v1 <= 0.33)")
+    print(
+        "\nOverhead over raw physics, us/step = 1/rate - 1/raw_rate (medians); ours/v1: the"
+        "\nper-round ratio of the overheads, median [min-max] (target: <= 0.33)"
+    )
     print(table(ovh_headers, ovh_rows))
     print(
         "\n* raw = mujoco.mj_step(model, data, nstep=frame_skip) on the Gymnasium env's model, one"
@@ -679,10 +746,15 @@ def print_vector(records: Sequence[dict[str, Any]], tasks: Sequence[Task]) -> No
     headers = ["task", "env", "N", "T", "steps/s", "x raw", "x mamujoco_v1"]
     rows = [
         [r["task"], r["env"], str(r["copies"]), str(r["threads"])]
-        + [_fmt(r["steps_per_s"], ",.0f"), _fmt(r["x_raw"], ".2f"), _fmt(r["x_mamujoco_v1"], ".2f")]
+        + [
+            _fmt(r["steps_per_s"], ",.0f"),
+            _fmt_spread(r, "x_raw"),
+            _fmt_spread(r, "x_mamujoco_v1"),
+        ]
         for r in records
     ]
-    print("Vector throughput, env steps/s = copies N x step calls / s (higher is better)")
+    print("Vector throughput, env steps/s = copies N x step calls / s, median over the rounds")
+    print("(higher is better); x raw, x mamujoco_v1: the per-round ratio, median [min-max]")
     print(table(headers, rows))
     print(
         "\nraw = one copy of raw physics on one thread (as above); mamujoco_v1 = one env;"
@@ -709,17 +781,24 @@ def main(argv: Sequence[str] | None = None) -> None:
     by_name = {t.name: t for t in TASKS}
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", choices=list(by_name), default=list(by_name))
-    parser.add_argument("--steps", type=int, default=3000, help="steps per column per round")
-    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=1000, help="steps per column per round")
+    parser.add_argument("--rounds", type=int, default=12, help="interleaved single-env rounds")
+    parser.add_argument(
+        "--clock",
+        choices=list(CLOCKS),
+        default="wall",
+        help="single-env timer: wall clock, or the calling thread's CPU time (steadier on a "
+        "shared machine)",
+    )
     which = parser.add_mutually_exclusive_group()
     which.add_argument(
         "--vector", action="store_true", help="only the vector section (default: both sections)"
     )
     which.add_argument("--no-vector", action="store_true", help="only the single-env tables")
     parser.add_argument(
-        "--budget", type=float, default=1.5, help="seconds per vector cell, all rounds together"
+        "--budget", type=float, default=3.0, help="seconds per vector cell, all rounds together"
     )
-    parser.add_argument("--vector-rounds", type=int, default=3, help="interleaved vector rounds")
+    parser.add_argument("--vector-rounds", type=int, default=12, help="interleaved vector rounds")
     parser.add_argument("--csv", metavar="PATH", help="also write the results as CSV")
     parser.add_argument(
         "--plot",
@@ -754,18 +833,18 @@ def main(argv: Sequence[str] | None = None) -> None:
     skipped: list[str] = []
     if not args.vector:
         print(
-            f"{steps} steps per round, median of {rounds} interleaved rounds, "
-            f"{warmup} warm-up steps\n"
+            f"{steps} steps per column per round, {rounds} interleaved rounds, "
+            f"{warmup} warm-up steps, {args.clock} clock\n"
         )
         other.start()
-        single, skip = run_single(tasks, steps, rounds, warmup)
+        single, skip = run_single(tasks, steps, rounds, warmup, args.clock)
         records += single
         skipped += skip
         print_single(single)
         print(f"(single-env section: {other.report()})")
     if not args.no_vector:
         print(
-            f"\nVector section: {budget:g} s per cell in {vrounds} interleaved round(s), median;"
+            f"\nVector section: {budget:g} s per cell in {vrounds} interleaved round(s);"
             " random actions, pre-generated\n"
         )
         other.start()

@@ -41,7 +41,6 @@ class StepCore:
         sim: The simulator of the copies.
         features: ``[num_envs, F]``: the current feature vector of every copy (zeros before the
             first reset).
-        steps: ``[num_envs]``: steps taken in each copy's episode.
         before: What the next step's reward compares against (e.g. the x position), taken
             after the last reset or step that did not end an episode.
     """
@@ -55,8 +54,22 @@ class StepCore:
         self.build_features = task.layout.builder(sim.field, stable=sim.views_stable)
         """``build_features() -> [num_envs, F]`` from the simulator's current fields."""
         self.features = np.zeros((sim.num_envs, task.layout.size))
-        self.steps = np.zeros(sim.num_envs, dtype=np.int64)
         self.before: Any = None
+        # Steps are counted as (calls since construction) - (the call count at each copy's
+        # episode start), so that a step updates one Python int instead of an array.
+        self._calls = 0
+        self._start = np.zeros(sim.num_envs, dtype=np.int64)
+        self._first_deadline = task.max_cycles  # the first call at which a copy truncates
+
+    @property
+    def steps(self) -> np.ndarray:
+        """``[num_envs]``: steps taken in each copy's episode (a new array)."""
+        return self._calls - self._start
+
+    @steps.setter
+    def steps(self, value: np.ndarray) -> None:
+        self._start = self._calls - np.asarray(value, dtype=np.int64)
+        self._first_deadline = int(self._start.min()) + self._max_cycles
 
     def reset(self, ids: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """Reset copies ``ids``, drawing copy ``i``'s initial state from ``rngs[i]`` as
@@ -67,7 +80,8 @@ class StepCore:
             for i in ids
         ]
         sim.set_states(ids, np.stack([q for q, _ in states]), np.stack([v for _, v in states]))
-        self.steps[ids] = 0
+        self._start[ids] = self._calls
+        self._first_deadline = int(self._start.min()) + self._max_cycles
         self.features = self.build_features()
         self.before = self._dynamics.pre_step(sim, p)
 
@@ -84,17 +98,26 @@ class StepCore:
         sim, dyn, p = self.sim, self._dynamics, self._params
         unstable = sim.step(ctrl)
         features = self.build_features()
-        # One reduction on the fast path; NaNs and overflow (or a MuJoCo reset) are "unstable".
+        reward, parts, extra, term, after = dyn.outcome(sim, self.before, ctrl, p)
+        # One reduction each on the fast path: NaNs and overflow (or a MuJoCo reset) are
+        # "unstable", a non-finite reward is 0.
         if not math.isfinite(np.add.reduce(features, axis=None)):
             unstable = unstable | ~np.isfinite(np.add.reduce(features, axis=1))
             features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
-        reward, parts, extra = dyn.reward(sim, self.before, ctrl, p)
-        reward = np.where(np.isfinite(reward), reward, 0.0)
-        term = dyn.terminated(sim, p)
-        terminated = np.zeros(sim.num_envs, dtype=bool) if term is None else term.copy()
-        self.steps += 1
-        truncated = unstable | (self.steps >= self._max_cycles)
+        if not math.isfinite(sum(reward.tolist())):
+            reward = np.where(np.isfinite(reward), reward, 0.0)
+        self._calls += 1
+        if self._calls < self._first_deadline:  # no copy is at max_cycles yet
+            truncated = unstable.copy()
+        else:
+            truncated = unstable | (self._start <= self._calls - self._max_cycles)
+        if term is None:
+            terminated = np.zeros(sim.num_envs, dtype=bool)
+            done = truncated
+        else:
+            terminated = term.copy()
+            done = terminated | truncated
         self.features = features
-        if not (terminated.any() or truncated.any()):
-            self.before = dyn.pre_step(sim, p)
+        if not np.count_nonzero(done):
+            self.before = dyn.pre_step(sim, p) if after is None else after
         return Step(features, reward, terminated, truncated, unstable, {**parts, **extra})

@@ -43,7 +43,8 @@ RNE_FIELDS = frozenset({"cfrc_ext"})
 
 
 def _clip(source: str, bound: float) -> tuple[str, DerivedFn]:
-    return source, lambda get: np.clip(get(source), -bound, bound)
+    # np.clip's values (NaN included) without its Python-level dispatch.
+    return source, lambda get: np.minimum(np.maximum(get(source), -bound), bound)
 
 
 CLIPPED: dict[str, tuple[str, float]] = {

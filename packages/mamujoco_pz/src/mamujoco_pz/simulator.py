@@ -13,6 +13,9 @@ import numpy as np
 _BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
 _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+# The three counters are adjacent, so one slice of MjData.warning is a live view of them.
+assert (_BADQVEL, _BADQACC) == (_BADQPOS + 1, _BADQPOS + 2), "mjtWarning order changed"
+_BAD = slice(_BADQPOS, _BADQACC + 1)
 
 
 class Simulator:
@@ -87,9 +90,10 @@ class BatchSimulator(Simulator):
     ) -> None:
         super().__init__(model, num_envs, frame_skip, rne_post_constraint)
         self.datas = [mujoco.MjData(model) for _ in range(num_envs)]
-        # Per copy: its data and live views of its ctrl and warning counters (MjData's buffers
-        # never move, and fetching a view costs more than using it).
-        self._copies = [(d, d.ctrl, d.warning.number) for d in self.datas]
+        # Per copy: its data and live views of its ctrl and of the counters of the warnings
+        # that mean "unstable" (MjData's buffers never move, and fetching a view costs more than
+        # using it).
+        self._copies = [(d, d.ctrl, d.warning.number[_BAD]) for d in self.datas]
         self._views: dict[str, np.ndarray] = {}
         self.init_qpos = self.datas[0].qpos.ravel().copy()
         self.init_qvel = self.datas[0].qvel.ravel().copy()
@@ -117,13 +121,13 @@ class BatchSimulator(Simulator):
     def step(self, ctrl: np.ndarray) -> np.ndarray:
         m, fs, rne = self.model, self.frame_skip, self.rne_post_constraint
         unstable = np.zeros(self.num_envs, dtype=bool)
-        for i, (d, ctrl_view, w) in enumerate(self._copies):
-            before = w[_BADQPOS] + w[_BADQVEL] + w[_BADQACC]
+        for i, (d, ctrl_view, bad) in enumerate(self._copies):
+            before = sum(bad.tolist())
             ctrl_view[:] = ctrl[i]
             mujoco.mj_step(m, d, nstep=fs)
             if rne:
                 mujoco.mj_rnePostConstraint(m, d)
-            if w[_BADQPOS] + w[_BADQVEL] + w[_BADQACC] != before:
+            if sum(bad.tolist()) != before:
                 unstable[i] = True
         return unstable
 

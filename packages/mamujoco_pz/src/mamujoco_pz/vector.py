@@ -167,7 +167,7 @@ class MaMuJoCoVectorEnv(AgentSpaces):
             "num_envs": self.num_envs,
             **self._sim.save(),
             "rngs": [rng.bit_generator.state for rng in self._rngs],
-            "steps": core.steps.copy(),
+            "steps": core.steps,
             "returns": self._returns.copy(),
             "features": core.features.copy(),
             "before": None if core.before is None else np.array(core.before, copy=True),
@@ -184,7 +184,7 @@ class MaMuJoCoVectorEnv(AgentSpaces):
         self._sim.restore(state)
         for rng, rng_state in zip(self._rngs, state["rngs"]):
             rng.bit_generator.state = rng_state
-        core.steps[:] = state["steps"]
+        core.steps = state["steps"]
         self._returns[:] = state["returns"]
         core.features = np.array(state["features"], copy=True)
         core.before = state["before"]

@@ -13,7 +13,7 @@ import threading
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -32,6 +32,20 @@ def gymnasium_asset(name: str) -> str:
     import gymnasium.envs.mujoco as gm
 
     return os.path.join(os.path.dirname(gm.__file__), "assets", name)
+
+
+class Outcome(NamedTuple):
+    """What :meth:`Dynamics.outcome` returns for one step of the batch."""
+
+    reward: np.ndarray
+    parts: dict[str, np.ndarray]
+    """The reward parts (``infos``)."""
+    extra: dict[str, np.ndarray]
+    """The other ``infos``."""
+    terminated: np.ndarray | None
+    """``[N]`` bools (a new array), or None for a robot that never terminates."""
+    before: Any = None
+    """:meth:`Dynamics.pre_step` of the state after the step, or None: the core calls it."""
 
 
 class Dynamics:
@@ -58,6 +72,12 @@ class Dynamics:
     def terminated(self, sim: Simulator, p: Params) -> np.ndarray | None:
         """``[N]`` bools, or None for a robot that never terminates."""
         return None
+
+    def outcome(self, sim: Simulator, before: Any, action: np.ndarray, p: Params) -> Outcome:
+        """:meth:`reward` and :meth:`terminated` of one step together, and :meth:`pre_step` of the
+        next where it falls out of the reward (what the step core calls; a robot overrides it to
+        share work between the three)."""
+        return Outcome(*self.reward(sim, before, action, p), self.terminated(sim, p))
 
     def reset_state(
         self, rng: np.random.Generator, init_qpos: np.ndarray, init_qvel: np.ndarray, p: Params

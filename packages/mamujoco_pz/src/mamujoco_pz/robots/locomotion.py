@@ -27,6 +27,7 @@ import numpy as np
 
 from mamujoco_pz.robots.base import (
     Dynamics,
+    Outcome,
     Params,
     clip,
     ctrl_cost,
@@ -165,21 +166,33 @@ class Locomotion(Dynamics):
         return self.position(sim, p).copy()
 
     def reward(self, sim: Simulator, before: Any, action: np.ndarray, p: Params):
-        velocity = (self.position(sim, p) - before) / sim.dt
-        forward = velocity[:, 0] * p["forward_reward_weight"]
+        return self.outcome(sim, before, action, p)[:3]
+
+    def outcome(self, sim: Simulator, before: Any, action: np.ndarray, p: Params) -> Outcome:
+        # The position now is also what the next step compares against (pre_step).
+        after = self.position(sim, p).copy()
+        velocity = (after - before) / sim.dt
+        x_velocity = velocity[:, 0]
+        forward = x_velocity * p["forward_reward_weight"]
         ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
         ctrl = ctrl_cost(ctrl_source, p["ctrl_cost_weight"])
         parts = {"reward_forward": forward, "reward_ctrl": -ctrl}
         gains, costs = forward, ctrl
+        terminated = None
         if self.healthy is not None:
-            survive = self.healthy(sim, p) * float(p["healthy_reward"])
+            # One health check for the survive reward and the termination.
+            healthy = self.healthy(sim, p)
+            survive = healthy * float(p["healthy_reward"])
             gains = gains + survive
             parts["reward_survive"] = survive
+            if p.get("terminate_when_unhealthy", True):
+                terminated = ~healthy
         if self.contact is not None:
             contact = self.contact_cost(sim, p)
             costs = costs + contact
             parts["reward_contact"] = -contact
-        return gains - costs, parts, self._infos(sim, velocity)
+        infos = self._infos(sim, velocity, x_velocity)
+        return Outcome(gains - costs, parts, infos, terminated, after)
 
     def contact_cost(self, sim: Simulator, p: Params) -> np.ndarray:
         forces = sim.field("cfrc_ext")
@@ -200,11 +213,14 @@ class Locomotion(Dynamics):
 
     def reset_infos(self, sim: Simulator, p: Params) -> dict[str, np.ndarray]:
         out = {k: np.zeros(sim.num_envs) for k in self.reward_keys}
-        out.update(self._infos(sim, np.zeros((sim.num_envs, 2))))
+        velocity = np.zeros((sim.num_envs, 2))
+        out.update(self._infos(sim, velocity, velocity[:, 0]))
         return out
 
-    def _infos(self, sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
-        out = {"x_velocity": velocity[:, 0]}
+    def _infos(
+        self, sim: Simulator, velocity: np.ndarray, x_velocity: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        out = {"x_velocity": x_velocity}
         if self.infos is not None:
             out.update(self.infos.fn(sim, velocity))
         return out
