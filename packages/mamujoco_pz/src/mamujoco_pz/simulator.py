@@ -199,6 +199,8 @@ class ThreadedSimulator(Simulator):
             if name.startswith("ten_") and model.ntendon == 0:
                 continue
             self._bound[name] = self._batch.bind(name)
+        # The bound arrays (and cfrc_ext) are updated in place by every call.
+        self.views_stable = True
         self._ctrl = self._batch.bind("ctrl")
         self._qpos = self._batch.bind("qpos")
         self._qvel = self._batch.bind("qvel")
