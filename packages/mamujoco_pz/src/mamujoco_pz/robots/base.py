@@ -13,7 +13,7 @@ import threading
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -22,7 +22,7 @@ from mamujoco_pz.features import DerivedChannel
 from mamujoco_pz.graph import Joint, Ref
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 Params = Mapping[str, Any]
 
@@ -32,6 +32,20 @@ def gymnasium_asset(name: str) -> str:
     import gymnasium.envs.mujoco as gm
 
     return os.path.join(os.path.dirname(gm.__file__), "assets", name)
+
+
+class Outcome(NamedTuple):
+    """What :meth:`Dynamics.outcome` returns for one step of the batch."""
+
+    reward: np.ndarray
+    parts: dict[str, np.ndarray]
+    """The reward parts (``infos``)."""
+    extra: dict[str, np.ndarray]
+    """The other ``infos``."""
+    terminated: np.ndarray | None
+    """``[N]`` bools (a new array), or None for a robot that never terminates."""
+    before: Any = None
+    """:meth:`Dynamics.pre_step` of the state after the step, or None: the core calls it."""
 
 
 class Dynamics:
@@ -45,19 +59,25 @@ class Dynamics:
     info_keys: tuple[str, ...] = ()
     """Names of the other per-step infos (positions, velocities)."""
 
-    def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
+    def pre_step(self, sim: Simulator, p: Params) -> Any:
         """Quantities to remember before stepping (e.g. the x position)."""
         return None
 
     def reward(
-        self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params
+        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
     ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         """Returns ``(reward[N], reward parts, other infos)`` after a step."""
         raise NotImplementedError
 
-    def terminated(self, sim: BatchSimulator, p: Params) -> np.ndarray | None:
+    def terminated(self, sim: Simulator, p: Params) -> np.ndarray | None:
         """``[N]`` bools, or None for a robot that never terminates."""
         return None
+
+    def outcome(self, sim: Simulator, before: Any, action: np.ndarray, p: Params) -> Outcome:
+        """:meth:`reward` and :meth:`terminated` of one step together, and :meth:`pre_step` of the
+        next where it falls out of the reward (what the step core calls; a robot overrides it to
+        share work between the three)."""
+        return Outcome(*self.reward(sim, before, action, p), self.terminated(sim, p))
 
     def reset_state(
         self, rng: np.random.Generator, init_qpos: np.ndarray, init_qvel: np.ndarray, p: Params
@@ -65,7 +85,7 @@ class Dynamics:
         """Initial ``(qpos, qvel)`` of one copy, drawing from ``rng`` exactly as Gymnasium v5."""
         raise NotImplementedError
 
-    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+    def reset_infos(self, sim: Simulator, p: Params) -> dict[str, np.ndarray]:
         """Infos at reset: reward parts are zero; other infos as after a zero-length step."""
         n = sim.num_envs
         out = {k: np.zeros(n) for k in self.reward_keys}
@@ -89,6 +109,27 @@ def uniform_normal_reset(
     qpos = init_qpos + rng.uniform(low=-scale, high=scale, size=init_qpos.size)
     qvel = init_qvel + scale * rng.standard_normal(init_qvel.size)
     return qpos, qvel
+
+
+def in_range(x: np.ndarray, bounds: tuple[float, float], inclusive: bool = False) -> np.ndarray:
+    """``low < x < high`` (the v5 health checks; ``inclusive``: ``low <= x <= high``, Ant's)."""
+    low, high = bounds
+    if inclusive:
+        return (low <= x) & (x <= high)
+    return (low < x) & (x < high)
+
+
+def arm_control_reward(action: np.ndarray, p: Params) -> np.ndarray:
+    """``-reward_control_weight * sum(action**2)`` per copy (Reacher and Pusher v5)."""
+    return -np.square(action).sum(axis=1) * p["reward_control_weight"]
+
+
+def arm_qvel_reset(rng: np.random.Generator, init_qvel: np.ndarray, still: int) -> np.ndarray:
+    """Reacher and Pusher v5: ``U(-0.005, 0.005)`` noise on qvel, the last ``still`` entries (the
+    target's or the object's and the goal's) at rest."""
+    qvel = init_qvel + rng.uniform(low=-0.005, high=0.005, size=init_qvel.size)
+    qvel[-still:] = 0.0
+    return qvel
 
 
 def clip(x: np.ndarray | float, low: float, high: float) -> np.ndarray:
@@ -162,6 +203,13 @@ class Robot:
         return self.derived(model, p) if callable(self.derived) else self.derived
 
 
+def gymnasium_robot(name: str, asset: str, **fields: Any) -> Robot:
+    """The row of a robot of Gymnasium's MuJoCo suite: ``gym_id`` is ``f"{name}-v5"`` and the
+    model loads ``asset`` (a Gymnasium asset, or the task's ``xml_file``); ``fields``: the
+    other :class:`Robot` fields."""
+    return Robot(name=name, gym_id=f"{name}-v5", model=model_from_asset(asset), **fields)
+
+
 def qpos_qvel_state(skip_qpos: int, qvel_channel: str = "qvel") -> Callable[..., list[Ref]]:
     """State refs ``qpos[skip:]`` then all of qvel (HalfCheetah, Hopper, Walker2d, Swimmer)."""
 
@@ -211,6 +259,36 @@ def model_from_asset(default_xml: str) -> Callable[[Params], mujoco.MjModel]:
         return load_xml(path)
 
     return load
+
+
+def planar_root(
+    extra: Callable[[int], Mapping[str, tuple[Ref, ...]]] = lambda i: {},
+) -> tuple[Joint, Joint, Joint]:
+    """The global nodes of the planar robots (HalfCheetah, Hopper, Walker2d): the slides x, z
+    and the hinge y of the root, at ``qpos`` / ``qvel`` 0, 1, 2. The x position is not
+    observed (v5 excludes it); ``extra(i)`` adds per-category overrides to coordinate ``i``."""
+    return (
+        Joint("root_x", 0, 0, None, extra={"qpos": (), **extra(0)}),
+        Joint("root_z", 1, 1, None, extra=extra(1)),
+        Joint("root_y", 2, 2, None, extra=extra(2)),
+    )
+
+
+def free_root(label: str, address: int | None, **extra: tuple[Ref, ...]) -> Joint:
+    """The global node of a free-floating torso (Ant, Humanoid, ManyAgentAnt): its height and
+    orientation ``qpos[2:7]`` and its six velocities (x and y are not observed), plus
+    ``extra`` categories."""
+    return Joint(
+        label,
+        address,
+        address,
+        None,
+        extra={
+            "qpos": tuple(("qpos", i) for i in range(2, 7)),
+            "qvel": tuple(("qvel", i) for i in range(6)),
+            **extra,
+        },
+    )
 
 
 def chain_edges(labels: Sequence[str]) -> tuple[frozenset[str], ...]:

@@ -19,39 +19,49 @@ the last bit for a float64 action.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from mamujoco_pz.robots.base import Dynamics, Params, clip, ctrl_cost, row_norm2
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Outcome,
+    Params,
+    clip,
+    ctrl_cost,
+    in_range,
+    qpos_qvel_state,
+    row_norm2,
+    uniform_reset,
+)
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
-PositionFn = Callable[["BatchSimulator", Params], np.ndarray]
+PositionFn = Callable[["Simulator", Params], np.ndarray]
 """``[N, 1]`` (x) or ``[N, 2]`` (x, y) position whose change is the forward velocity (it may be
 a view of the simulator's state: the task copies it where it must outlive the step)."""
-HealthFn = Callable[["BatchSimulator", Params], np.ndarray]
-InfoFn = Callable[["BatchSimulator", np.ndarray], dict[str, np.ndarray]]
+HealthFn = Callable[["Simulator", Params], np.ndarray]
+InfoFn = Callable[["Simulator", np.ndarray], dict[str, np.ndarray]]
 """``infos(sim, velocity[N, 1 or 2]) -> {name: [N]}``: the v5 infos beyond ``x_velocity``."""
 
 
 # -- tracked positions --------------------------------------------------------------------------
 
 
-def root_x(sim: BatchSimulator, p: Params) -> np.ndarray:
+def root_x(sim: Simulator, p: Params) -> np.ndarray:
     """``qpos[0]`` (planar robots)."""
     return sim.field("qpos")[:, :1]
 
 
-def root_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def root_xy(sim: Simulator, p: Params) -> np.ndarray:
     """``qpos[0:2]`` (Swimmer)."""
     return sim.field("qpos")[:, :2]
 
 
-def main_body_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def main_body_xy(sim: Simulator, p: Params) -> np.ndarray:
     """``xpos[main_body, :2]`` (Ant; ``main_body`` is a body id or name)."""
     body = p["main_body"]
     if isinstance(body, str):
@@ -59,7 +69,7 @@ def main_body_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
     return sim.body_field("xpos")[:, body, :2]
 
 
-def mass_center_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
+def mass_center_xy(sim: Simulator, p: Params) -> np.ndarray:
     """Mass-weighted mean of ``xipos`` over bodies (Humanoid), ``[N, 2]``."""
     mass = sim.model.body_mass
     return np.einsum("b,nbj->nj", mass, sim.body_field("xipos")[:, :, :2]) / mass.sum()
@@ -68,12 +78,12 @@ def mass_center_xy(sim: BatchSimulator, p: Params) -> np.ndarray:
 # -- v5 infos -----------------------------------------------------------------------------------
 
 
-def x_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+def x_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     """``x_position`` (HalfCheetah)."""
     return {"x_position": sim.field("qpos")[:, 0].copy()}
 
 
-def x_z_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+def x_z_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     """``x_position`` and ``z_distance_from_origin`` of the planar root (Hopper, Walker2d)."""
     qpos = sim.field("qpos")
     return {
@@ -82,7 +92,7 @@ def x_z_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray
     }
 
 
-def xy_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
+def xy_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     """Positions in the plane and the y velocity (Swimmer, Ant, Humanoid)."""
     xy = sim.field("qpos")[:, :2].copy()
     return {
@@ -93,9 +103,29 @@ def xy_infos(sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]
     }
 
 
-X_INFO_KEYS = ("x_position",)
-X_Z_INFO_KEYS = ("x_position", "z_distance_from_origin")
-XY_INFO_KEYS = ("x_position", "y_position", "distance_from_origin", "y_velocity")
+@dataclass(frozen=True)
+class Infos:
+    """A robot's v5 infos beyond ``x_velocity``: their names and the function computing them."""
+
+    keys: tuple[str, ...]
+    fn: InfoFn
+
+
+X_INFOS = Infos(("x_position",), x_infos)
+X_Z_INFOS = Infos(("x_position", "z_distance_from_origin"), x_z_infos)
+XY_INFOS = Infos(("x_position", "y_position", "distance_from_origin", "y_velocity"), xy_infos)
+
+
+# -- health checks ------------------------------------------------------------------------------
+
+
+def planar_upright(sim: Simulator, p: Params) -> np.ndarray:
+    """The planar torso's height ``qpos[1]`` and pitch ``qpos[2]`` strictly inside
+    ``healthy_z_range`` and ``healthy_angle_range`` (Walker2d v5; Hopper v5 checks more)."""
+    qpos = sim.field("qpos")
+    return in_range(qpos[:, 1], p["healthy_z_range"]) & in_range(
+        qpos[:, 2], p["healthy_angle_range"]
+    )
 
 
 # -- the task -----------------------------------------------------------------------------------
@@ -114,7 +144,6 @@ class Locomotion(Dynamics):
         ctrl_on_data: Take the control cost on ``data.ctrl`` as Humanoid v5 does (the same
             values as the action, in float64) instead of the action as given.
         infos: The other v5 infos (positions); reported at reset too, with zero velocity.
-        info_names: The keys ``infos`` returns.
     """
 
     position: PositionFn
@@ -122,8 +151,7 @@ class Locomotion(Dynamics):
     healthy: HealthFn | None = None
     contact: str | None = None
     ctrl_on_data: bool = False
-    infos: InfoFn | None = None
-    info_names: tuple[str, ...] = field(default=())
+    infos: Infos | None = None
 
     def __post_init__(self) -> None:
         keys = ["reward_forward", "reward_ctrl"]
@@ -132,29 +160,41 @@ class Locomotion(Dynamics):
         if self.healthy is not None:
             keys.append("reward_survive")
         self.reward_keys = tuple(keys)
-        self.info_keys = ("x_velocity", *self.info_names)
+        self.info_keys = ("x_velocity", *(self.infos.keys if self.infos is not None else ()))
 
-    def pre_step(self, sim: BatchSimulator, p: Params) -> Any:
+    def pre_step(self, sim: Simulator, p: Params) -> Any:
         return self.position(sim, p).copy()
 
-    def reward(self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params):
-        velocity = (self.position(sim, p) - before) / sim.dt
-        forward = velocity[:, 0] * p["forward_reward_weight"]
+    def reward(self, sim: Simulator, before: Any, action: np.ndarray, p: Params):
+        return self.outcome(sim, before, action, p)[:3]
+
+    def outcome(self, sim: Simulator, before: Any, action: np.ndarray, p: Params) -> Outcome:
+        # The position now is also what the next step compares against (pre_step).
+        after = self.position(sim, p).copy()
+        velocity = (after - before) / sim.dt
+        x_velocity = velocity[:, 0]
+        forward = x_velocity * p["forward_reward_weight"]
         ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
         ctrl = ctrl_cost(ctrl_source, p["ctrl_cost_weight"])
         parts = {"reward_forward": forward, "reward_ctrl": -ctrl}
         gains, costs = forward, ctrl
+        terminated = None
         if self.healthy is not None:
-            survive = self.healthy(sim, p) * float(p["healthy_reward"])
+            # One health check for the survive reward and the termination.
+            healthy = self.healthy(sim, p)
+            survive = healthy * float(p["healthy_reward"])
             gains = gains + survive
             parts["reward_survive"] = survive
+            if p.get("terminate_when_unhealthy", True):
+                terminated = ~healthy
         if self.contact is not None:
             contact = self.contact_cost(sim, p)
             costs = costs + contact
             parts["reward_contact"] = -contact
-        return gains - costs, parts, self._infos(sim, velocity)
+        infos = self._infos(sim, velocity, x_velocity)
+        return Outcome(gains - costs, parts, infos, terminated, after)
 
-    def contact_cost(self, sim: BatchSimulator, p: Params) -> np.ndarray:
+    def contact_cost(self, sim: Simulator, p: Params) -> np.ndarray:
         forces = sim.field("cfrc_ext")
         if self.contact == "ant":
             low, high = p["contact_force_range"]
@@ -163,7 +203,7 @@ class Locomotion(Dynamics):
         low, high = p["contact_cost_range"]
         return clip(p["contact_cost_weight"] * row_norm2(forces, forces), low, high)
 
-    def terminated(self, sim: BatchSimulator, p: Params) -> np.ndarray | None:
+    def terminated(self, sim: Simulator, p: Params) -> np.ndarray | None:
         if self.healthy is None or not p.get("terminate_when_unhealthy", True):
             return None
         return ~self.healthy(sim, p)
@@ -171,13 +211,38 @@ class Locomotion(Dynamics):
     def reset_state(self, rng, init_qpos, init_qvel, p):
         return self.reset(rng, init_qpos, init_qvel, p["reset_noise_scale"])
 
-    def reset_infos(self, sim: BatchSimulator, p: Params) -> dict[str, np.ndarray]:
+    def reset_infos(self, sim: Simulator, p: Params) -> dict[str, np.ndarray]:
         out = {k: np.zeros(sim.num_envs) for k in self.reward_keys}
-        out.update(self._infos(sim, np.zeros((sim.num_envs, 2))))
+        velocity = np.zeros((sim.num_envs, 2))
+        out.update(self._infos(sim, velocity, velocity[:, 0]))
         return out
 
-    def _infos(self, sim: BatchSimulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
-        out = {"x_velocity": velocity[:, 0]}
+    def _infos(
+        self, sim: Simulator, velocity: np.ndarray, x_velocity: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        out = {"x_velocity": x_velocity}
         if self.infos is not None:
-            out.update(self.infos(sim, velocity))
+            out.update(self.infos.fn(sim, velocity))
         return out
+
+
+def planar_walker(healthy: HealthFn, **health_ranges: tuple[float, float]) -> dict[str, Any]:
+    """The :class:`~mamujoco_pz.robots.base.Robot` fields Hopper and Walker2d v5 share: forward
+    along the root's x, ``U(-scale, scale)`` reset noise, the health check ``healthy`` with the
+    robot's ``health_ranges`` defaults, x and z infos, the v5 observation (``qvel`` clipped to
+    [-10, 10]) and ``mamujoco_v1``'s default observation categories."""
+    return {
+        "local_categories": (("qpos", "qvel"), ("qpos",)),
+        "state_refs": qpos_qvel_state(skip_qpos=1, qvel_channel="qvel_clip10"),
+        "dynamics": Locomotion(
+            position=root_x, reset=uniform_reset, healthy=healthy, infos=X_Z_INFOS
+        ),
+        "params": {
+            "forward_reward_weight": 1.0,
+            "ctrl_cost_weight": 1e-3,
+            "healthy_reward": 1.0,
+            "terminate_when_unhealthy": True,
+            **health_ranges,
+            "reset_noise_scale": 5e-3,
+        },
+    }

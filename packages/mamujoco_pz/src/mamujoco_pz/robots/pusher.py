@@ -22,10 +22,17 @@ import mujoco
 import numpy as np
 
 from mamujoco_pz.graph import Joint, Ref
-from mamujoco_pz.robots.base import Dynamics, Params, Robot, chain_edges, model_from_asset
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Params,
+    arm_control_reward,
+    arm_qvel_reset,
+    chain_edges,
+    gymnasium_robot,
+)
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 # Body ids in pusher_v5.xml.
 TIPS_ARM, OBJECT, GOAL = 10, 11, 12
@@ -52,13 +59,13 @@ class Pushing(Dynamics):
     info_keys = ()
 
     def reward(
-        self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params
+        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
     ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         xpos = sim.body_field("xpos")
         obj = xpos[:, OBJECT]
         near = -np.linalg.norm(obj - xpos[:, TIPS_ARM], axis=1) * p["reward_near_weight"]
         dist = -np.linalg.norm(obj - xpos[:, GOAL], axis=1) * p["reward_dist_weight"]
-        ctrl = -np.square(action).sum(axis=1) * p["reward_control_weight"]
+        ctrl = arm_control_reward(action, p)
         parts = {"reward_dist": dist, "reward_ctrl": ctrl, "reward_near": near}
         return dist + ctrl + near, parts, {}
 
@@ -77,9 +84,7 @@ class Pushing(Dynamics):
                 break
         qpos[-4:-2] = cylinder
         qpos[-2:] = goal
-        qvel = init_qvel + rng.uniform(low=-0.005, high=0.005, size=init_qvel.size)
-        qvel[-4:] = 0.0
-        return qpos, qvel
+        return qpos, arm_qvel_reset(rng, init_qvel, still=4)
 
 
 def state_refs(model: mujoco.MjModel, p: Params) -> list[Ref]:
@@ -98,10 +103,9 @@ GLOBALS = tuple(
     for label, body in (("tips_arm", TIPS_ARM), ("object", OBJECT), ("goal", GOAL))
 )
 
-ROBOT = Robot(
-    name="Pusher",
-    gym_id="Pusher-v5",
-    model=model_from_asset("pusher_v5.xml"),
+ROBOT = gymnasium_robot(
+    "Pusher",
+    "pusher_v5.xml",
     frame_skip=5,
     joints=JOINTS,
     edges=chain_edges(_ARM),

@@ -18,10 +18,16 @@ import numpy as np
 
 from mamujoco_pz.features import DerivedChannel
 from mamujoco_pz.graph import Joint, Ref
-from mamujoco_pz.robots.base import Dynamics, Params, Robot, model_from_asset
+from mamujoco_pz.robots.base import (
+    Dynamics,
+    Params,
+    arm_control_reward,
+    arm_qvel_reset,
+    gymnasium_robot,
+)
 
 if TYPE_CHECKING:
-    from mamujoco_pz.simulator import BatchSimulator
+    from mamujoco_pz.simulator import Simulator
 
 # Body ids in reacher.xml (world 0, body0 1, body1 2).
 BODY0, BODY1, FINGERTIP, TARGET = 1, 2, 3, 4
@@ -43,10 +49,10 @@ class Reaching(Dynamics):
     info_keys = ()
 
     def reward(
-        self, sim: BatchSimulator, before: Any, action: np.ndarray, p: Params
+        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
     ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         dist = -np.linalg.norm(_fingertip_dist(sim.field), axis=1) * p["reward_dist_weight"]
-        ctrl = -np.square(action).sum(axis=1) * p["reward_control_weight"]
+        ctrl = arm_control_reward(action, p)
         return dist + ctrl, {"reward_dist": dist, "reward_ctrl": ctrl}, {}
 
     def reset_state(
@@ -60,9 +66,7 @@ class Reaching(Dynamics):
             if np.linalg.norm(goal) < 0.2:
                 break
         qpos[-2:] = goal
-        qvel = init_qvel + rng.uniform(low=-0.005, high=0.005, size=init_qvel.size)
-        qvel[-2:] = 0.0
-        return qpos, qvel
+        return qpos, arm_qvel_reset(rng, init_qvel, still=2)
 
 
 def state_refs(model: mujoco.MjModel, p: Params) -> list[Ref]:
@@ -98,10 +102,9 @@ GLOBALS = (
     Joint("target_y", -1, -1, None, extra={"qvel": ()}),
 )
 
-ROBOT = Robot(
-    name="Reacher",
-    gym_id="Reacher-v5",
-    model=model_from_asset("reacher.xml"),
+ROBOT = gymnasium_robot(
+    "Reacher",
+    "reacher.xml",
     frame_skip=2,
     joints=JOINTS,
     edges=(frozenset({"joint0", "joint1"}),),
