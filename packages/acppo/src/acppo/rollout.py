@@ -16,7 +16,7 @@ from acppo import envs
 from acppo.algorithm import Algorithm, EnvSpec
 from acppo.gae import compute_gae
 from acppo.networks import frozen_weights
-from acppo.storage import Batch, RolloutBuffer
+from acppo.storage import Batch, RolloutBuffer, is_aligned
 
 __all__ = ["Rollout", "padded_observations"]
 
@@ -104,41 +104,54 @@ class Rollout:
     def _collect(self) -> tuple[Batch, list[float]]:
         cfg, env, model, spec = self.cfg, self.env, self.model, self.spec
         on_policy = model.on_policy
+        t_len = cfg.rollout_length
         buf = RolloutBuffer(
-            cfg.rollout_length,
-            cfg.num_envs,
-            spec.n_agents,
-            spec.obs_dim,
-            spec.act_dim,
-            spec.state_dim,
+            t_len, cfg.num_envs, spec.n_agents, spec.obs_dim, spec.act_dim, spec.state_dim
         )
         finished: list[float] = []
-        obs, state = self.obs, self.state
-        # numpy views of the env-side buffers: a numpy assignment costs ~1 us, a tensor
-        # conversion and indexed copy ~15 us, per step (float64 -> float32 rounds the same).
+        # Each observation and state is written once, as float32, into its step of the buffer
+        # (numpy views: a numpy assignment costs ~1 us, a tensor conversion and indexed copy
+        # ~15 us; float64 -> float32 rounds the same); the policy reads that step in place.
+        obs_np, states_np = buf.obs.numpy(), buf.states.numpy()
+        actions_np, log_probs_np = buf.actions.numpy(), buf.log_probs.numpy()
+        values_np, final_values_np = buf.values.numpy(), buf.final_values.numpy()
         rewards_np, terminated_np = buf.rewards.numpy(), buf.terminated.numpy()
         truncated_np = buf.truncated.numpy()
-        for t in range(cfg.rollout_length):
-            actions, logp = model.act(obs, state, self.generator)
-            buf.obs[t], buf.states[t], buf.actions[t] = obs, state, actions
-            if on_policy:
-                buf.log_probs[t] = logp
-                buf.values[t] = model.value(obs, state)
-            clipped = spec.clip(actions.numpy().astype(np.float64))
-            next_obs, rewards, terminated, truncated, infos = env.step(clipped)
-            rewards_np[t], terminated_np[t], truncated_np[t] = rewards, terminated, truncated
-            obs, state = self._padded(next_obs), self._env_state()
-            buf.next_obs[t], buf.next_states[t] = obs, state
-            if "_final_obs" in infos:
-                done = torch.as_tensor(infos["_final_obs"])
-                final = self._padded(infos["final_obs"])
-                final_state = torch.as_tensor(infos["final_state"], dtype=torch.float32)
-                buf.next_obs[t][done] = final[done]
-                buf.next_states[t][done] = final_state[done]
+        pad = _Padder(env, spec)
+        low, high = (b.numpy().astype(np.float64) for b in (spec.act_low, spec.act_high))
+        ended: list[tuple[int, np.ndarray, torch.Tensor, torch.Tensor]] = []
+        obs_np[0], states_np[0] = self.obs.numpy(), self.state.numpy()
+        with torch.inference_mode():
+            obs, state = _step_input(buf.obs, 0), _step_input(buf.states, 0)
+            for t in range(t_len):
+                actions, logp = model.act(obs, state, self.generator)
+                actions_np[t] = actions.numpy()
                 if on_policy:
-                    buf.final_values[t] = model.value(final, final_state)
-                finished.extend(float(r) for r in infos["episode_return"][infos["_final_obs"]])
-        self.obs, self.state = obs, state
+                    log_probs_np[t] = logp.numpy()
+                    values_np[t] = model.value(obs, state).numpy()
+                clipped = np.clip(actions.numpy(), low, high)  # float64, as the box's bounds
+                next_obs, rewards, terminated, truncated, infos = env.step(clipped)
+                rewards_np[t], terminated_np[t], truncated_np[t] = rewards, terminated, truncated
+                pad(next_obs, obs_np[t + 1])
+                states_np[t + 1] = env.state()
+                obs, state = _step_input(buf.obs, t + 1), _step_input(buf.states, t + 1)
+                if "_final_obs" in infos:
+                    done = infos["_final_obs"]
+                    final = padded_observations(env, infos["final_obs"])
+                    final_state = torch.as_tensor(infos["final_state"], dtype=torch.float32)
+                    ended.append((t, done, final, final_state))
+                    if on_policy:
+                        final_values_np[t] = model.value(final, final_state).numpy()
+                    finished.extend(float(r) for r in infos["episode_return"][done])
+        # The observations after each step: the next step's, the final ones where an episode
+        # ended (the next step's are the next episode's first).
+        buf.next_obs.copy_(buf.obs[1:])
+        buf.next_states.copy_(buf.states[1:])
+        for t, done, final, final_state in ended:
+            rows = torch.as_tensor(done)
+            buf.next_obs[t][rows] = final[rows]
+            buf.next_states[t][rows] = final_state[rows]
+        self.obs, self.state = buf.obs[t_len].clone(), buf.states[t_len].clone()
         advantages = returns = None
         if on_policy:
             advantages, returns = compute_gae(
@@ -146,9 +159,35 @@ class Rollout:
                 buf.values,
                 buf.terminated,
                 buf.truncated,
-                model.value(obs, state),
+                model.value(self.obs, self.state),
                 cfg.gamma,
                 cfg.gae_lambda,
                 final_values=buf.final_values,
             )
         return buf.flatten(advantages, returns, on_policy), finished
+
+
+def _step_input(steps: torch.Tensor, t: int) -> torch.Tensor:
+    """Step ``t`` of a buffer as a network input: in place where it starts as a fresh tensor
+    would (:func:`acppo.storage.is_aligned`), else a fresh copy (same values either way)."""
+    x = steps[t]
+    return x if is_aligned(x) else x.clone()
+
+
+class _Padder:
+    """Writes an env's per-agent observations into a float32 ``[N, A, obs_dim]`` array as
+    ``env.pad_observations`` lays them out (zero past ``obs_mask``), without the float64
+    intermediate; envs without ``obs_mask`` go through ``pad_observations``."""
+
+    def __init__(self, env: Any, spec: EnvSpec) -> None:
+        self.env = env
+        mask = getattr(env, "obs_mask", None)
+        self.agents = list(env.possible_agents)
+        self.index = None if mask is None else np.flatnonzero(np.asarray(mask).reshape(-1))
+
+    def __call__(self, obs: dict[str, np.ndarray], out: np.ndarray) -> None:
+        if self.index is None:
+            out[...] = self.env.pad_observations(obs)
+            return
+        flat = np.concatenate([obs[a] for a in self.agents], axis=1)
+        out.reshape(len(out), -1)[:, self.index] = flat

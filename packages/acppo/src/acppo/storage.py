@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
+
+_ALIGN = 64
+"""Bytes: the CPU allocator's alignment of a fresh tensor. MKL's matmul can round a row
+differently when its input starts at another alignment, so the rollout feeds the networks
+step slices that start where a fresh tensor would (same values as before, bit for bit)."""
 
 
 @dataclass
@@ -32,15 +38,35 @@ class Batch:
         return len(self.obs)
 
 
+def aligned_steps(t_len: int, shape: tuple[int, ...]) -> torch.Tensor:
+    """A zero float32 ``[t_len, *shape]`` tensor whose every step ``[i]`` is contiguous and
+    starts :data:`_ALIGN`-byte aligned (steps padded apart where ``shape`` is not a multiple)."""
+    size, per = math.prod(shape), _ALIGN // 4
+    stride = -(-size // per) * per
+    if stride == size:
+        return torch.zeros((t_len, *shape))
+    return torch.zeros((t_len, stride))[:, :size].unflatten(1, shape)
+
+
+def is_aligned(x: torch.Tensor) -> bool:
+    """Whether ``x`` starts where a fresh tensor would (see :data:`_ALIGN`)."""
+    return x.data_ptr() % _ALIGN == 0
+
+
 class RolloutBuffer:
-    """Preallocated ``[T, N, ...]`` tensors of one rollout."""
+    """Preallocated ``[T, N, ...]`` tensors of one rollout.
+
+    ``obs`` and ``states`` have ``T + 1`` steps, each aligned (:func:`aligned_steps`): step
+    ``t`` is what the policy acted on at ``t``, step ``T`` what followed the last step, so the
+    collector writes each observation once and ``next_obs`` is filled from them at the end.
+    """
 
     def __init__(
         self, t_len: int, n_envs: int, n_agents: int, obs_dim: int, act_dim: int, state_dim: int
     ):
         t, n, a = t_len, n_envs, n_agents
-        self.obs = torch.zeros((t, n, a, obs_dim))
-        self.states = torch.zeros((t, n, state_dim))
+        self.obs = aligned_steps(t + 1, (n, a, obs_dim))
+        self.states = aligned_steps(t + 1, (n, state_dim))
         self.actions = torch.zeros((t, n, a, act_dim))
         self.log_probs = torch.zeros((t, n, a))
         self.values = torch.zeros((t, n, a))
@@ -61,7 +87,7 @@ class RolloutBuffer:
         b = t * n
 
         def flat(x: torch.Tensor) -> torch.Tensor:
-            return x.reshape(b, *x.shape[2:])
+            return x[:t].reshape(b, *x.shape[2:])  # a copy where the steps are padded apart
 
         return Batch(
             obs=flat(self.obs),
@@ -78,4 +104,4 @@ class RolloutBuffer:
         )
 
 
-__all__ = ["Batch", "RolloutBuffer"]
+__all__ = ["Batch", "RolloutBuffer", "aligned_steps", "is_aligned"]
