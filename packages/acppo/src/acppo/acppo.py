@@ -28,7 +28,13 @@ import torch
 from acppo.algorithm import Algorithm, EnvSpec, gradient_step, make_optimizer, minibatches
 from acppo.coefficient import constraint_coefficient
 from acppo.config import TASK_DEFAULTS, TUNED_FIELDS, PPOConfig
-from acppo.networks import AdvantageNet, GaussianActor, PerAgentActors, ValueNet
+from acppo.networks import (
+    AdvantageNet,
+    GaussianActor,
+    PerAgentActors,
+    ValueNet,
+    without_grad,
+)
 from acppo.normalization import ValueNorm
 from acppo.policy import (
     critic_loss,
@@ -214,7 +220,7 @@ class ACPPO(Algorithm):
         dist = self.actor[i].distribution(obs[:, i])
         return masked_log_prob_entropy(dist, actions[:, i], self.act_mask[i])
 
-    @torch.no_grad()
+    @without_grad
     def act(
         self,
         obs: torch.Tensor,
@@ -225,7 +231,7 @@ class ACPPO(Algorithm):
         """Sample (or take the mean of) the policy: actions ``[N, A, act_dim]``, log-probs."""
         return sample_gaussian(self.actor, obs, self.act_mask, generator, deterministic)
 
-    @torch.no_grad()
+    @without_grad
     def value(self, obs: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         """``V_i(s)`` (or ``V_i(o_i)``) in return units, ``[..., A]``."""
         v = self.critic(self.critic_in(obs, state))

@@ -21,6 +21,7 @@ Initialisation follows MAPPO/HARL: orthogonal weights, zero biases, hidden gain
 from __future__ import annotations
 
 import contextlib
+import functools
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Literal
 
@@ -39,6 +40,7 @@ __all__ = [
     "ValueNet",
     "append_agent_id",
     "make_mlp",
+    "without_grad",
 ]
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
@@ -85,6 +87,20 @@ def derived_tensors(owner: object, key: str, compute: Callable[[], Any]) -> Any:
     value = compute()
     cache[(id(owner), key)] = (owner, value)  # the owner is kept alive: its id stays unique
     return value
+
+
+def without_grad(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``torch.no_grad()`` as a decorator, entered only where gradients are on: the context
+    costs as much as a small layer on the rollout's per-step calls, which run without them."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        if not torch.is_grad_enabled():
+            return fn(*args, **kwargs)
+        with torch.no_grad():
+            return fn(*args, **kwargs)
+
+    return wrapper
 
 
 def _check_activation(activation: str) -> None:
@@ -248,13 +264,34 @@ class AgentMLP(nn.Module):
             # Same function as self.net(append_agent_id(x)): the one-hot columns of the first
             # layer's weight act as a per-agent bias, so the id costs nothing per sample (with
             # the concatenation, the first matmul widens with the number of agents).
-            first, *rest = self.net  # (slicing a Sequential builds a new one on every call)
             w_obs, bias = derived_tensors(self, "first_layer", self._first_layer)
-            h = nn.functional.linear(x, w_obs).add_(bias)
-            for layer in rest:
+            return self._tail(nn.functional.linear(x, w_obs).add_(bias), 1)
+        return self._tail(x, 0)
+
+    def _tail(self, h: torch.Tensor, start: int) -> torch.Tensor:
+        """``self.net[start:](h)``, with linear layers and activations called as the functions
+        their modules call (a module call costs as much as a small layer on rollout-sized
+        inputs); activations in place where no gradient is recorded. Same ops, same values."""
+        in_place = not torch.is_grad_enabled()
+        for layer in self._layers[start:]:
+            kind = type(layer)
+            if kind is nn.Linear:
+                h = nn.functional.linear(h, layer.weight, layer.bias)
+            elif kind is nn.Tanh:
+                h = h.tanh_() if in_place else torch.tanh(h)
+            elif kind is nn.ReLU:
+                h = h.relu_() if in_place else torch.relu(h)
+            else:
                 h = layer(h)
-            return h
-        return self.net(x)
+        return h
+
+    @property
+    def _layers(self) -> tuple[nn.Module, ...]:
+        # (slicing a Sequential builds a new one on every call)
+        layers = self.__dict__.get("_layer_tuple")
+        if layers is None:
+            layers = self.__dict__["_layer_tuple"] = tuple(self.net)
+        return layers
 
     def _first_layer(self) -> tuple[torch.Tensor, torch.Tensor]:
         """The first layer's observation weights and its per-agent bias ``[n_agents, hidden]``.
@@ -328,7 +365,7 @@ class GaussianActor(nn.Module):
 
     def mean(self, obs: torch.Tensor) -> torch.Tensor:
         """Deterministic action: the Gaussian's mean, ``[..., (n_agents,) act_dim]``."""
-        return self.body(obs)
+        return self.body.forward(obs)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.mean(obs)
@@ -395,7 +432,7 @@ class ValueNet(nn.Module):
         )
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.body(obs).squeeze(-1)
+        return self.body.forward(obs).squeeze(-1)
 
 
 class AdvantageNet(ValueNet):

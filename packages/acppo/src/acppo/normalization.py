@@ -91,7 +91,7 @@ class ValueNorm(nn.Module):
         """``y * std + mean``, the inverse of :meth:`normalize`."""
         self._check(y)
         std, mean = derived_tensors(self, f"stats_{y.dtype}", lambda: self._stats(y.dtype))
-        return (y * std + mean).to(y.dtype)
+        return (y * std).add_(mean).to(y.dtype)
 
     def _stats(self, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
         return self.std.to(dtype), self.mean.to(dtype)

@@ -16,7 +16,7 @@ from torch import nn
 from torch.distributions import Normal
 
 from acppo.algorithm import gradient_step, minibatches
-from acppo.networks import GaussianActor
+from acppo.networks import GaussianActor, derived_tensors
 
 __all__ = [
     "PPOStep",
@@ -51,9 +51,15 @@ def sample_gaussian(
         noise = torch.zeros_like(mean)
     else:
         noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
-    actions = mean + std * noise
-    log_prob = (-0.5 * noise.square() - torch.log(std) - _LOG_SQRT_2PI) * act_mask
-    return actions * act_mask, log_prob.sum(-1)
+    # -0.5 * noise^2 - log std - log sqrt(2 pi), op by op in place; log std and whether the
+    # mask is all ones are computed once per frozen_weights block (x * 1 is x exactly).
+    log_std = derived_tensors(actor, "log_of_std", lambda: torch.log(std))
+    full = derived_tensors(act_mask, "all_ones", lambda: bool(act_mask.all()))
+    actions = torch.mul(std, noise).add_(mean)
+    log_prob = noise.square().mul_(-0.5).sub_(log_std).sub_(_LOG_SQRT_2PI)
+    if not full:
+        actions, log_prob = actions * act_mask, log_prob.mul_(act_mask)
+    return actions, log_prob.sum(-1)
 
 
 def masked_log_prob(dist: Normal, actions: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
