@@ -6,6 +6,16 @@ and 50 PPO epochs, over a few iterations of ``Trainer.collect`` + ``ACPPO.update
 update time and env steps/s including updates (batch / (collect + update)). Target: >= 3000 env
 steps/s on 2 cores.
 
+Section 0 (``tuned``): ACPPO-PS with the ``tuned`` preset (HalfCheetah 6x1, 8 envs x 250
+steps, the trainer's thread defaults) against the limit of its collection: the bare vector env
+stepping the same 8 copies on the same physics threads with random actions. Each of
+``--rounds`` rounds alternates ``--blocks`` collects (``Trainer.collect``) with as many bare
+blocks of 250 steps (the order flipped every block), so both see the same machine; the round's
+ratio is collect steps/s over bare steps/s. Then the round times ``--iterations`` whole
+iterations (``Trainer.collect`` + ``Trainer.update``). Prints the median and range over rounds
+of the ratio and of the whole-iteration env steps/s. On a shared machine only the ratio is
+comparable across sittings.
+
 Section 2 (``scaling``): the time of one ``ACPPO.update`` on ManyAgentSwimmer with 4, 10, 20 and
 40 agents (confs ``Nx2``) at the same per-agent batch, for ACPPO-PS and ACPPO-HA. One batch is
 collected per conf (with the PS model) and reused by both algorithms; for HA the behaviour
@@ -14,6 +24,7 @@ Prints the update cost per agent-sample (update seconds / (batch x agents)) and 
 between the largest and the smallest agent count. Target: the ratio is within 1.5x.
 
     PYTHONPATH=packages/mamujoco_pz/src:packages/acppo/src python benchmarks/train_throughput.py
+    ... --no-train --no-scaling --rounds 12   # section 0 alone
     ... --quick              # smoke run: small batches, few epochs (figures not comparable)
     ... --csv out.csv        # also write every row as CSV
     ... --update-threads 1   # section 1's updates on one torch thread (default: one per core)
@@ -37,13 +48,16 @@ import argparse
 import csv
 import os
 import platform
+import statistics
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 
 import update_scaling  # benchmarks/update_scaling.py, beside this script
+from acppo.envs import make_env
 from acppo.registry import preset
 
 SPS_TARGET = 3000.0
@@ -84,6 +98,57 @@ def _load() -> str:
 
 
 _trainer = update_scaling.ready_trainer
+
+
+def bench_tuned(rounds: int, blocks: int, iterations: int) -> dict[str, list[float]]:
+    """Section 0: per round, the collect / bare-env ratio and the whole-iteration env steps/s
+    of ACPPO-PS with the tuned preset (see the module docstring)."""
+    cfg = preset("tuned", env="HalfCheetah", agent_conf="6x1", algo="acppo-ps", progress=False)
+    cfg.total_steps = 10**9
+    trainer = _trainer(cfg)
+    bare = make_env(cfg)
+    bare.reset(seed=cfg.seed)
+    steps = cfg.num_envs * cfg.rollout_length
+    shape = (cfg.rollout_length, cfg.num_envs, trainer.n_agents, trainer.act_dim)
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, shape)
+
+    def collect() -> float:
+        t0 = time.perf_counter()
+        trainer.collect()
+        return time.perf_counter() - t0
+
+    def step_bare() -> float:
+        t0 = time.perf_counter()
+        for a in actions:
+            bare.step(a)
+        return time.perf_counter() - t0
+
+    def iteration() -> float:
+        t0 = time.perf_counter()
+        trainer.update(trainer.collect()[0])
+        return time.perf_counter() - t0
+
+    iteration(), step_bare()  # warm-up
+    out: dict[str, list[float]] = {"ratio": [], "collect": [], "bare": [], "iteration": []}
+    for _ in range(rounds):
+        c = b = 0.0
+        for k in range(blocks):
+            if k % 2:
+                c, b = c + collect(), b + step_bare()
+            else:
+                b, c = b + step_bare(), c + collect()
+        it = sum(iteration() for _ in range(iterations))
+        out["ratio"].append(b / c)
+        out["collect"].append(steps * blocks / c)
+        out["bare"].append(steps * blocks / b)
+        out["iteration"].append(steps * iterations / it)
+    trainer.env.close()
+    bare.close()
+    return out
+
+
+def _spread(xs: list[float], fmt: str = ".2f") -> str:
+    return f"median {statistics.median(xs):{fmt}} (range {min(xs):{fmt}}-{max(xs):{fmt}})"
 
 
 def bench_train(
@@ -209,6 +274,14 @@ def main(argv: list[str] | None = None) -> None:
         "--no-scaling", action="store_true", help="skip section 2 (update cost vs agents)"
     )
     parser.add_argument(
+        "--no-tuned", action="store_true", help="skip section 0 (tuned preset vs the bare env)"
+    )
+    parser.add_argument("--rounds", type=int, default=12, help="section 0's rounds")
+    parser.add_argument("--blocks", type=int, default=4, help="collects per section-0 round")
+    parser.add_argument(
+        "--iterations", type=int, default=3, help="whole iterations per section-0 round"
+    )
+    parser.add_argument(
         "--scaling-epochs",
         type=int,
         default=50,
@@ -256,6 +329,20 @@ def main(argv: list[str] | None = None) -> None:
         f"load average at start {_load()}"
     )
     all_rows: list[Row] = []
+
+    if not args.no_tuned:
+        rounds = 2 if args.quick else args.rounds
+        blocks, iters = (2, 1) if args.quick else (args.blocks, args.iterations)
+        tuned = bench_tuned(rounds, blocks, iters)
+        print(
+            f"\n## ACPPO-PS tuned preset, HalfCheetah 6x1: 8 envs x 250 steps, {rounds} rounds "
+            f"of {blocks} collects alternated with {blocks} bare-env blocks, then {iters} "
+            f"whole iterations"
+        )
+        print(f"collect / bare vector env: {_spread(tuned['ratio'])}")
+        print(f"collect, env steps/s: {_spread(tuned['collect'], '.0f')}")
+        print(f"bare vector env, env steps/s: {_spread(tuned['bare'], '.0f')}")
+        print(f"whole iterations, env steps/s: {_spread(tuned['iteration'], '.0f')}")
 
     if not args.no_train:
         rows, summary = bench_train(

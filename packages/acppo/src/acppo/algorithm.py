@@ -69,8 +69,10 @@ class EnvSpec:
 
 def make_optimizer(kind: str, params, lr: float) -> torch.optim.Optimizer:
     """``rmsprop`` or ``adam`` (PyTorch's defaults otherwise)."""
+    # RMSprop's foreach update runs the same per-tensor kernels on CPU as its loop, without
+    # the Python loop: same values, bit for bit. Adam's foreach update rounds differently.
     if kind == "rmsprop":
-        return torch.optim.RMSprop(params, lr=lr)
+        return torch.optim.RMSprop(params, lr=lr, foreach=True)
     if kind == "adam":
         return torch.optim.Adam(params, lr=lr)
     raise ValueError(f"optimizer must be 'rmsprop' or 'adam', got {kind!r}")
