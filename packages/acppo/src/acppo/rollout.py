@@ -121,8 +121,11 @@ class Rollout:
         low, high = (b.numpy().astype(np.float64) for b in (spec.act_low, spec.act_high))
         ended: list[tuple[int, np.ndarray, torch.Tensor, torch.Tensor]] = []
         obs_np[0], states_np[0] = self.obs.numpy(), self.state.numpy()
+        # The states enter the networks as the env gives them (a gather may be column-major,
+        # and a matmul rounds by the input's layout); only the observations are read in place.
+        state = self.state
         with torch.inference_mode():
-            obs, state = _step_input(buf.obs, 0), _step_input(buf.states, 0)
+            obs = _step_input(buf.obs, 0)
             for t in range(t_len):
                 actions, logp = model.act(obs, state, self.generator)
                 actions_np[t] = actions.numpy()
@@ -134,8 +137,8 @@ class Rollout:
                 next_obs, rewards, terminated, truncated, infos = env.step(clipped)
                 rewards_np[t], terminated_np[t], truncated_np[t] = rewards, terminated, truncated
                 pad(next_obs, obs_np[t + 1])
-                states_np[t + 1] = env.state()
-                obs, state = _step_input(buf.obs, t + 1), _step_input(buf.states, t + 1)
+                obs, state = _step_input(buf.obs, t + 1), self._env_state()
+                states_np[t + 1] = state.numpy()
                 if "_final_obs" in infos:
                     done = infos["_final_obs"]
                     final = padded_observations(env, infos["final_obs"])
@@ -152,7 +155,7 @@ class Rollout:
             rows = torch.as_tensor(done)
             buf.next_obs[t][rows] = final[rows]
             buf.next_states[t][rows] = final_state[rows]
-        self.obs, self.state = buf.obs[t_len].clone(), buf.states[t_len].clone()
+        self.obs, self.state = buf.obs[t_len].clone(), state.clone()
         advantages = returns = None
         if on_policy:
             advantages, returns = compute_gae(
