@@ -128,8 +128,8 @@ def third_party(name):
         if m is None:
             pytest.skip("gymnasium-robotics is not installed")
         return partial(m.parallel_env, "HalfCheetah", "2x3", max_episode_steps=40)
-    if name == "mpe2.simple_spread_v3":
-        m = pytest.importorskip("mpe2.simple_spread_v3")
+    if name == "mpe2.simple_spread_v4":
+        m = pytest.importorskip("mpe2.simple_spread_v4")
         return partial(m.parallel_env, N=3, max_cycles=25, continuous_actions=True)
     try:  # multiwalker needs Box2D
         m = importlib.import_module("pettingzoo.sisl.multiwalker_v9")
@@ -294,7 +294,7 @@ def test_matches_hand_stepping(case, env_fn, n, steps, min_ends):
 
 @pytest.mark.parametrize(
     "name",
-    ["gymnasium_robotics.mamujoco_v1", "mpe2.simple_spread_v3", "pettingzoo.sisl.multiwalker_v9"],
+    ["gymnasium_robotics.mamujoco_v1", "mpe2.simple_spread_v4", "pettingzoo.sisl.multiwalker_v9"],
 )
 def test_third_party_env_matches_hand_stepping(name):
     env_fn = third_party(name)
@@ -642,3 +642,39 @@ def test_adapter_state_of_unpicklable_instances_is_refused_by_name():
     venv.reset(seed=0)
     with pytest.raises(TypeError, match="Unpicklable cannot be checkpointed"):
         venv.get_state()
+
+
+def test_mpe2_state_round_trip_leaves_render_objects_out():
+    """MPE2 instances hold pygame objects (screen, font) that do not pickle: the state leaves
+    them out, and a restored adapter continues exactly (here across episode ends)."""
+    env_fn = third_party("mpe2.simple_spread_v4")
+    rng = np.random.default_rng(1)
+    venv = ParallelEnvVectorAdapter([env_fn] * 2)
+    venv.reset(seed=4)
+    shape = (2, len(venv.possible_agents), max(venv.act_dims))
+    for _ in range(10):
+        venv.step(rng.uniform(0, 1, shape))
+    state = pickle.loads(pickle.dumps(venv.get_state()))
+    actions = [rng.uniform(0, 1, shape) for _ in range(40)]
+    expected = _run(venv, actions)
+    assert any("_final_obs" in step[4] for step in expected)  # episodes of 25 steps end
+    fresh = ParallelEnvVectorAdapter([env_fn] * 2)
+    fresh.set_state(state)
+    _assert_same_outputs(_run(fresh, actions), expected)
+
+
+def test_actions_are_cast_to_the_space_dtype():
+    """float64 actions reach the env in the float32 of its Box: no out-of-space warning from
+    PettingZoo's clipping wrapper (once one per agent per step)."""
+    from pettingzoo.utils.env_logger import EnvLogger
+
+    venv = ParallelEnvVectorAdapter([third_party("mpe2.simple_spread_v4")] * 2)
+    venv.reset(seed=0)
+    seen = []
+    inner = venv.envs[0].step
+    venv.envs[0].step = lambda actions: seen.append(actions) or inner(actions)
+    EnvLogger.flush()
+    for _ in range(3):
+        venv.step({a: np.full((2, 5), 0.5) for a in venv.possible_agents})
+    assert EnvLogger.mqueue == []
+    assert all(a.dtype == np.float32 for step in seen for a in step.values())

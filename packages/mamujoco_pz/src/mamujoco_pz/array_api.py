@@ -171,8 +171,18 @@ def _restore_attributes(obj: object, attributes: dict[str, Any]) -> None:
     obj.__dict__.update(attributes)
 
 
+def _render_only(obj: Any) -> bool:
+    # pygame objects (surfaces, fonts, clocks: how PettingZoo's MPE, butterfly and sisl envs
+    # draw) never pickle and never affect a step.
+    return type(obj).__module__.partition(".")[0] == "pygame"
+
+
 class _AttributePickler(pickle.Pickler):
-    """Pickles ``EzPickle`` objects by their attributes, not by their constructor arguments."""
+    """Pickles ``EzPickle`` objects by their attributes, not by their constructor arguments,
+    and leaves render-only objects out (they come back as None)."""
+
+    def persistent_id(self, obj: Any) -> Any:
+        return "render-only" if _render_only(obj) else None
 
     def reducer_override(self, obj: Any) -> Any:
         if isinstance(obj, gymnasium.utils.EzPickle) and not isinstance(obj, type):
@@ -187,6 +197,17 @@ def _dump_instances(envs: list[ParallelEnv]) -> bytes:
     buffer = io.BytesIO()
     _AttributePickler(buffer, protocol=pickle.HIGHEST_PROTOCOL).dump(envs)
     return buffer.getvalue()
+
+
+class _InstanceUnpickler(pickle.Unpickler):
+    def persistent_load(self, pid: Any) -> Any:
+        if pid != "render-only":
+            raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
+        return None
+
+
+def _load_instances(data: bytes) -> list[ParallelEnv]:
+    return _InstanceUnpickler(io.BytesIO(data)).load()  # noqa: S301 - our own checkpoint
 
 
 class ParallelEnvVectorAdapter:
@@ -229,8 +250,10 @@ class ParallelEnvVectorAdapter:
       precedence over env keys of the same name.
     - **Seeding and options.** ``reset(seed=s, options=o)`` calls ``envs[i].reset(seed=s + i,
       options=o)``; auto-resets call ``envs[i].reset()``.
-    - **Actions.** Each live agent's row is passed to its env as is (a copy, no dtype
-      conversion).
+    - **Actions.** Each live agent's row is passed to its env as a copy in the dtype of the
+      agent's action space (float64 actions into a float32 ``Box`` are rounded to float32:
+      ``Box.contains`` rejects another dtype, and wrappers such as PettingZoo's clipping one
+      warn on every step for it).
 
     Args:
         env_fns: One callable per copy, each returning a new ``ParallelEnv`` (at least one).
@@ -295,6 +318,7 @@ class ParallelEnvVectorAdapter:
                 dtype=np.result_type(*[s.dtype for s in spaces]),
             )
 
+        self._act_dtypes = {a: space.dtype for a, space in self.action_spaces.items()}
         self.obs_dims = [self.observation_spaces[a].shape[0] for a in self.possible_agents]
         self.act_dims = [self.action_spaces[a].shape[0] for a in self.possible_agents]
         n, d_obs = len(self.possible_agents), max(self.obs_dims)
@@ -360,7 +384,9 @@ class ParallelEnvVectorAdapter:
         env_infos = []
         for i, env in enumerate(self.envs):
             live = self._live[i]
-            o, r, term, trunc, info = env.step({a: np.array(per_agent[a][i]) for a in live})
+            o, r, term, trunc, info = env.step(
+                {a: np.array(per_agent[a][i], dtype=self._act_dtypes[a]) for a in live}
+            )
             for a in live:
                 if a in o:
                     obs[a][i] = o[a]
@@ -428,7 +454,9 @@ class ParallelEnvVectorAdapter:
 
         Instances are pickled with their attributes as they are now: objects that pickle by
         constructor arguments (Gymnasium's and PettingZoo's ``EzPickle``, which would come back
-        as new, un-reset envs) are saved attribute by attribute instead.
+        as new, un-reset envs) are saved attribute by attribute instead. Render-only objects
+        (pygame's: MPE's screen and font) are left out and restored as None, so a restored
+        instance steps exactly but does not render.
 
         Raises:
             TypeError: an instance does not pickle (the message names its type and the
@@ -458,7 +486,7 @@ class ParallelEnvVectorAdapter:
             raise ValueError(
                 f"state is of {state['num_envs']} copies, this env has {self.num_envs}"
             )
-        envs = pickle.loads(state["envs"])  # noqa: S301 - our own checkpoint
+        envs = _load_instances(state["envs"])
         if [list(env.possible_agents) for env in envs] != [self.possible_agents] * self.num_envs:
             raise ValueError("state is of another task (its possible_agents differ)")
         self.close()
