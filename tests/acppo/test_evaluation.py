@@ -16,6 +16,7 @@ pytest.importorskip("mujoco")
 from test_trainer import PYTHONPATH, ROOT, tiny  # noqa: E402
 
 from acppo.evaluation import VideoUnavailable, load_run, record_video  # noqa: E402
+from acppo.runs import RunError  # noqa: E402
 from acppo.trainer import Trainer  # noqa: E402
 
 
@@ -36,7 +37,7 @@ def test_load_run_reproduces_the_final_evaluation_and_leaves_the_run_alone(finis
 
 
 def test_load_run_of_a_directory_without_checkpoint(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no config.json and checkpoint.pt"):
+    with pytest.raises(RunError, match="config.json does not exist"):
         load_run(tmp_path)
 
 
@@ -63,7 +64,7 @@ def test_eval_script_prints_the_evaluation(finished_run):
 
 def test_eval_script_errors_name_the_problem(tmp_path):
     out = _eval_script(str(tmp_path))
-    assert out.returncode != 0 and "no config.json and checkpoint.pt" in out.stderr
+    assert out.returncode != 0 and "config.json does not exist" in out.stderr
     out = _eval_script(str(tmp_path), "--episodes", "-1")
     assert out.returncode != 0 and "--episodes" in out.stderr
 

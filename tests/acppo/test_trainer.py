@@ -12,6 +12,9 @@ import dataclasses
 import json
 import math
 import os
+import re
+import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -26,6 +29,7 @@ pytest.importorskip("mujoco")
 
 from acppo.acppo import ACPPOConfig  # noqa: E402
 from acppo.registry import preset  # noqa: E402
+from acppo.runs import RunError  # noqa: E402
 from acppo.trainer import TIMING_KEYS, Trainer  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings(
@@ -111,13 +115,18 @@ def assert_same_state(a: dict, b: dict, what: str) -> None:
         assert a == b, what
 
 
-def run_script(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": PYTHONPATH, "MUJOCO_GL": "egl"}
+def script_env(*paths: Path) -> dict[str, str]:
+    """The environment of a job-script subprocess: this tree's sources (and ``paths``)."""
+    path = os.pathsep.join([*map(str, paths), PYTHONPATH])
+    return {**os.environ, "PYTHONPATH": path, "MUJOCO_GL": "egl"}
+
+
+def run_script(*args: str, timeout: float = 120, paths=()) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, str(SCRIPT), *args],
         capture_output=True,
         text=True,
-        env=env,
+        env=script_env(*paths),
         cwd=ROOT,
         timeout=timeout,
     )
@@ -175,12 +184,17 @@ def test_resume_of_a_generic_parallel_env_run(tmp_path, monkeypatch):
         read_metrics(tmp_path / "full")
     )
 
-    # An env that cannot save its state: the checkpoint says why, and resume refuses it.
+    # An env that cannot save its state: the run warns at its start, the checkpoint says why,
+    # and resume refuses it naming the file.
     import acppo.trainer
 
-    monkeypatch.setattr(acppo.rollout, "env_state", lambda env: (None, "instances do not pickle"))
-    Trainer(cfg, tmp_path / "unsaved").train(max_iterations=2)
-    with pytest.raises(ValueError, match="cannot be resumed mid-run.*instances do not pickle"):
+    unsaved = lambda env: (None, "instances do not pickle")  # noqa: E731
+    monkeypatch.setattr(acppo.rollout, "env_state", unsaved)
+    monkeypatch.setattr(acppo.trainer, "env_state", unsaved)
+    with pytest.warns(UserWarning, match="instances do not pickle.*cannot be resumed") as seen:
+        Trainer(cfg, tmp_path / "unsaved").train(max_iterations=2)
+    assert len(seen) == 1
+    with pytest.raises(RunError, match=r"checkpoint.pt holds no env state \(instances do not"):
         Trainer.resume(tmp_path / "unsaved")
 
 
@@ -295,7 +309,12 @@ def test_resume_of_a_finished_run_only_evaluates(tmp_path):
 
 
 def test_resume_needs_config_and_checkpoint(tmp_path):
-    with pytest.raises(FileNotFoundError, match="checkpoint.pt"):
+    with pytest.raises(RunError, match="does not exist: no run"):
+        Trainer.resume(tmp_path / "missing")
+    with pytest.raises(RunError, match="config.json does not exist"):
+        Trainer.resume(tmp_path)
+    (tmp_path / "config.json").write_text(json.dumps(dataclasses.asdict(tiny(1))))
+    with pytest.raises(RunError, match="checkpoint.pt does not exist"):
         Trainer.resume(tmp_path)
 
 
@@ -635,3 +654,262 @@ def test_nan_loss_before_any_checkpoint_says_so(tmp_path):
     with pytest.raises(FloatingPointError, match="iteration 1.*no checkpoint"):
         trainer.train()
     assert not (tmp_path / "checkpoint.pt").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# 6. a run's life through the job script: signals, resume flags, errors, one process per run
+
+
+def tiny_args(run_dir: Path, iterations: int, **overrides) -> list[str]:
+    """The job script's flags for :func:`tiny_fields` (seed 5) writing to ``run_dir``."""
+    fields = tiny_fields(iterations, seed=5, run_dir=str(run_dir), **overrides)
+    args = []
+    for name, value in fields.items():
+        flag = "--" + name.replace("_", "-")
+        if isinstance(value, bool):
+            args.append(flag if value else "--no-" + name.replace("_", "-"))
+        elif isinstance(value, tuple):
+            args += [flag, *map(str, value)]
+        else:
+            args += [flag, str(value)]
+    return args
+
+
+def start_script(*args: str, paths=()) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, str(SCRIPT), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=script_env(*paths),
+        cwd=ROOT,
+    )
+
+
+def wait_for_rows(proc: subprocess.Popen, run_dir: Path, rows: int, timeout: float = 90) -> None:
+    """Until ``run_dir`` has a checkpoint and ``rows`` metrics rows (the run still going)."""
+    deadline = time.monotonic() + timeout
+    while not (
+        (run_dir / "checkpoint.pt").exists() and _count_rows(run_dir / "metrics.csv") >= rows
+    ):
+        assert proc.poll() is None, f"the run ended early: {proc.communicate()}"
+        assert time.monotonic() < deadline, f"no checkpoint and {rows} rows within {timeout} s"
+        time.sleep(0.005)
+
+
+def recorded_config(run_dir: Path, **changes) -> ACPPOConfig:
+    fields = json.loads((run_dir / "config.json").read_text())
+    fields["hidden_sizes"] = tuple(fields["hidden_sizes"])
+    return ACPPOConfig(**{**fields, **changes, "run_dir": None})
+
+
+def snapshot(run_dir: Path) -> dict[str, bytes]:
+    """Every file under ``run_dir`` with its bytes (what a refused command must not change)."""
+    return {str(p.relative_to(run_dir)): p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
+
+
+def stopped_line(stderr: str, name: str, iterations: int) -> tuple[int, list[str]]:
+    """The iteration and resume command of the one line a stopped run ends with."""
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert f"{name}: stopping after this iteration; again to stop at once" in lines, stderr
+    match = re.fullmatch(
+        rf"{name}: stopped after iteration (\d+) of {iterations}, checkpoint written\. "
+        r"Resume with: (.+)",
+        lines[-1],
+    )
+    assert match, stderr
+    return int(match[1]), shlex.split(match[2])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_with_a_checkpoint_and_the_resume_command(tmp_path, sig):
+    """Ctrl-C (or a scheduler's SIGTERM) finishes the iteration, checkpoints and prints one
+    line with the command that resumes; that command with a new --total-steps continues
+    exactly: the result is the uninterrupted run of that budget."""
+    run_dir, name = tmp_path / "run", signal.Signals(sig).name
+    proc = start_script(*tiny_args(run_dir, 500))
+    wait_for_rows(proc, run_dir, 2)
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, stderr
+    assert "Traceback" not in stderr
+    stopped, command = stopped_line(stderr, name, 500)
+    assert command[0] == sys.executable and command[1:] == [str(SCRIPT), "--resume", str(run_dir)]
+    assert torch.load(run_dir / "checkpoint.pt", weights_only=False)["iteration"] == stopped
+    assert [int(r["iteration"]) for r in read_metrics(run_dir)] == list(range(1, stopped + 1))
+    assert not (run_dir / "eval.json").exists()
+
+    total = (stopped + 3) * BATCH
+    resumed = subprocess.run(
+        [*command, "--total-steps", str(total)],
+        capture_output=True, text=True, env=script_env(), cwd=ROOT, timeout=120,
+    )  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    reference = Trainer(recorded_config(run_dir), tmp_path / "reference")
+    assert reference.cfg.total_steps == total  # the new budget is recorded in config.json
+    assert json.loads((run_dir / "eval.json").read_text()) == reference.train()
+    rows = read_metrics(run_dir)
+    assert reproducible(rows) == reproducible(read_metrics(tmp_path / "reference"))
+    assert len(rows) == stopped + 3
+
+
+def test_second_ctrl_c_stops_at_once_and_the_checkpoint_stays_valid(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start_script(*tiny_args(run_dir, 500, ppo_epochs=300))  # iterations of ~1 s
+    wait_for_rows(proc, run_dir, 1)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGINT, stderr
+    assert "Traceback" not in stderr
+    last = stderr.strip().splitlines()[-1]
+    match = re.fullmatch(
+        r"stopped at once; the checkpoint of iteration (\d+) is intact\. Resume with: .+", last
+    )
+    assert match, stderr
+    resumed = Trainer.resume(run_dir)
+    assert resumed.iteration == int(match[1])
+    assert resumed.train(max_iterations=resumed.iteration + 1)["iteration"] == int(match[1]) + 1
+
+
+def test_extending_a_finished_run_equals_the_longer_run(tmp_path):
+    Trainer(tiny(2), tmp_path / "short").train()
+    extended = Trainer.resume(tmp_path / "short", total_steps=4 * BATCH, eval_episodes=3)
+    assert (extended.iteration, extended.num_iterations) == (2, 4)
+    longer = Trainer(tiny(4, eval_episodes=3), tmp_path / "long")
+    assert extended.train() == longer.train()
+    assert reproducible(read_metrics(tmp_path / "short")) == reproducible(
+        read_metrics(tmp_path / "long")
+    )
+    assert_same_state(extended.model.state_dict(), longer.model.state_dict(), "model")
+    with pytest.raises(ValueError, match="total_steps 40 is below the 160 steps"):
+        Trainer.resume(tmp_path / "short", total_steps=BATCH)
+    with pytest.raises(ValueError, match="lr, seed cannot change on resume"):
+        Trainer.resume(tmp_path / "short", seed=2, lr=0.1)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    run_dir = tmp_path_factory.mktemp("finished")
+    Trainer(tiny(2), run_dir).train()
+    return run_dir
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--lr", "0.1"], "error: --lr cannot change on resume"),
+        (["--algo", "mappo"], "error: --algo cannot change on resume"),
+        (["--seed=3", "--total-steps", "200"], "error: --seed cannot change on resume"),
+        (["--total-steps", "40"], "error: total_steps 40 is below the 80 steps"),
+        (["--total-steps", "many"], "error: argument --total-steps: invalid int value"),
+    ],
+)
+def test_resume_refuses_other_flags_in_one_line(finished, args, message):
+    before = snapshot(finished)
+    out = run_script("--resume", str(finished), *args)
+    assert out.returncode != 0
+    assert out.stderr.strip().startswith(message) and len(out.stderr.strip().splitlines()) == 1
+    assert snapshot(finished) == before
+
+
+def _damage(run_dir: Path, case: str) -> Path:
+    """A copy of a run with one file damaged as ``case`` says; returns the file named."""
+    ckpt = run_dir / "checkpoint.pt"
+    if case == "missing directory":
+        return run_dir / "nowhere"
+    if case == "truncated checkpoint":
+        ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
+    elif case == "empty checkpoint":
+        ckpt.write_bytes(b"")
+    elif case == "not a checkpoint":
+        torch.save({"weights": 1}, ckpt)
+    elif case == "bad config":
+        (run_dir / "config.json").write_text('{"algo": "acppo-ps", "lr": ')
+        return run_dir / "config.json"
+    return ckpt
+
+
+RUN_DAMAGE = ["missing directory", "truncated checkpoint", "empty checkpoint", "not a checkpoint"]
+
+
+@pytest.mark.parametrize("case", [*RUN_DAMAGE, "bad config"])
+@pytest.mark.parametrize("script", ["train_acppo.py --resume", "eval.py"])
+def test_a_damaged_run_is_one_line_naming_the_file_and_stays_as_it_was(
+    finished, tmp_path, case, script
+):
+    run_dir = tmp_path / "run"
+    shutil.copytree(finished, run_dir)
+    named = _damage(run_dir, case)
+    before = snapshot(run_dir)
+    path = SCRIPT if script.startswith("train") else ROOT / "examples" / "eval.py"
+    flag = ["--resume"] if script.startswith("train") else []
+    out = subprocess.run(
+        [sys.executable, str(path), *flag, str(named.parent if named.suffix else named)],
+        capture_output=True, text=True, env=script_env(), cwd=ROOT, timeout=120,
+    )  # fmt: skip
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode != 0 and len(lines) == 1, out.stderr
+    assert lines[0].startswith(f"error: {named}"), lines[0]
+    assert snapshot(run_dir) == before
+
+
+def test_one_process_per_run_directory(tmp_path):
+    """A resume (or a new run) on a directory another process trains in is refused, naming
+    that process's PID, and changes nothing; once that process is killed, resume works."""
+    run_dir = tmp_path / "run"
+    proc = start_script(*tiny_args(run_dir, 2000))
+    try:
+        wait_for_rows(proc, run_dir, 2)
+        for args in (["--resume", str(run_dir)], tiny_args(run_dir, 10)):
+            out = run_script(*args)
+            assert out.returncode != 0, out.stderr
+            assert f"is in use by another process (PID {proc.pid})" in out.stderr
+            assert "Traceback" not in out.stderr
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate()
+    rows = [int(r["iteration"]) for r in read_metrics(run_dir) if r["iteration"].isdigit()]
+    assert rows == list(range(1, len(rows) + 1))  # nothing appended twice
+    # The OS released the killed process's lock: its resume is not blocked.
+    resumed = Trainer.resume(run_dir)
+    assert resumed.train(max_iterations=resumed.iteration + 1)["complete"] is False
+
+
+SPREAD_ENV = """
+from mpe2 import simple_spread_v4
+
+
+def parallel_env():
+    return simple_spread_v4.parallel_env(N=3, max_cycles=25, continuous_actions=True)
+"""
+
+
+def test_mpe2_run_interrupted_and_resumed_equals_the_uninterrupted_one(tmp_path, monkeypatch):
+    """A third-party env (mpe2's simple_spread_v4, whose instances hold pygame objects) through
+    the job script: no warning flood, Ctrl-C, resume exactly."""
+    pytest.importorskip("mpe2")
+    (tmp_path / "spread_env.py").write_text(SPREAD_ENV)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    run_dir = tmp_path / "run"
+    args = tiny_args(run_dir, 500, env="spread_env:parallel_env")
+    proc = start_script(*args, paths=[tmp_path])
+    wait_for_rows(proc, run_dir, 3)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGINT, stderr
+    assert "WARNING" not in stderr and "Warning" not in stderr, stderr[:2000]
+    stopped, command = stopped_line(stderr, "SIGINT", 500)
+    total = (stopped + 4) * BATCH
+    resumed = run_script("--resume", str(run_dir), "--total-steps", str(total), paths=[tmp_path])
+    assert resumed.returncode == 0, resumed.stderr
+    assert "WARNING" not in resumed.stderr
+
+    reference = Trainer(recorded_config(run_dir), tmp_path / "reference")
+    assert json.loads((run_dir / "eval.json").read_text()) == reference.train()
+    rows = read_metrics(run_dir)
+    assert len(rows) == stopped + 4
+    assert reproducible(rows) == reproducible(read_metrics(tmp_path / "reference"))

@@ -25,7 +25,7 @@ from acppo.envs import make_env
 from acppo.networks import frozen_weights
 from acppo.registry import build_model
 from acppo.rollout import padded_observations
-from acppo.runs import load_config, read_checkpoint
+from acppo.runs import RunError, error_summary, read_run
 from acppo.video import VideoUnavailable, record_video
 
 __all__ = ["LoadedRun", "evaluate", "load_run", "main"]
@@ -70,17 +70,17 @@ class LoadedRun:
 
 
 def load_run(run_dir: str | os.PathLike) -> LoadedRun:
-    """The run's config and last checkpoint's weights; the run directory is left untouched."""
-    run_dir = Path(run_dir)
-    config_path, ckpt_path = run_dir / "config.json", run_dir / "checkpoint.pt"
-    if not config_path.exists() or not ckpt_path.exists():
-        raise FileNotFoundError(f"{run_dir} has no config.json and checkpoint.pt to evaluate")
-    cfg = load_config(config_path)
+    """The run's config and last checkpoint's weights; the run directory is left untouched.
+    A missing or damaged run is a :class:`acppo.runs.RunError` naming the file."""
+    cfg, state, _ = read_run(run_dir)
     torch.set_num_threads(cfg.torch_threads)
     spec = EnvSpec.from_env(make_env(cfg, num_envs=1))
     model = build_model(cfg, spec)
-    state = read_checkpoint(ckpt_path)
-    model.load_state_dict(state["model"])
+    try:
+        model.load_state_dict(state["model"])
+    except (KeyError, RuntimeError, TypeError, ValueError) as err:
+        ckpt = Path(run_dir) / "checkpoint.pt"
+        raise RunError(f"{ckpt} does not fit the run's config.json ({error_summary(err)})") from err
     return LoadedRun(cfg, model, spec, state["iteration"], state["global_step"])
 
 
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         parser.error(f"--episodes must be >= 0, got {args.episodes}")
     try:
         run = load_run(args.run_dir)
-    except (FileNotFoundError, ValueError) as err:
+    except ValueError as err:  # RunError, or a config the env or model rejects
         sys.exit(f"error: {err}")
     result: dict[str, Any] = {"run_dir": str(args.run_dir), "iteration": run.iteration}
     result.update(run.evaluate(args.episodes))

@@ -1,8 +1,10 @@
 """A run directory's files: ``config.json``, ``checkpoint.pt``, ``metrics.csv`` (and its
-TensorBoard mirror) and ``learning_curve.png``.
+TensorBoard mirror), ``learning_curve.png`` and the ``.lock`` of the process training it.
 
 Writes are atomic (a temp file, then ``os.replace``), so a run killed at any moment leaves the
-last complete checkpoint and whole metric rows behind.
+last complete checkpoint and whole metric rows behind. Reading a run (:func:`read_run`) changes
+nothing in it; what is wrong with a run directory is a :class:`RunError` whose message is one
+line naming the file.
 """
 
 from __future__ import annotations
@@ -15,6 +17,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+try:
+    import fcntl
+except ImportError:  # not POSIX: runs are not locked
+    fcntl = None
+
 import torch
 
 from acppo.config import TrainConfig
@@ -23,13 +30,23 @@ from acppo.registry import algorithm
 
 __all__ = [
     "MetricsLogger",
+    "RunError",
+    "RunLock",
+    "check_unchanged",
     "default_run_dir",
+    "error_summary",
     "load_config",
     "plot_learning_curve",
     "read_checkpoint",
+    "read_run",
     "truncate_metrics",
     "write_checkpoint",
 ]
+
+
+class RunError(ValueError):
+    """A run directory that cannot be used as asked (missing, damaged or in use by another
+    process); the message is one line that names the file and what is wrong."""
 
 
 def default_run_dir(cfg: TrainConfig) -> Path:
@@ -40,11 +57,15 @@ def default_run_dir(cfg: TrainConfig) -> Path:
 
 
 def load_config(path: str | os.PathLike) -> TrainConfig:
-    """The config a run saved in ``config.json``, as its algorithm's config class."""
-    fields = json.loads(Path(path).read_text())
-    fields["hidden_sizes"] = tuple(fields["hidden_sizes"])
-    config_class = algorithm(fields["algo"]).config_class()
-    return config_class(**fields)
+    """The config a run saved in ``config.json``, as its algorithm's config class
+    (:class:`RunError` naming the file if it is not one)."""
+    try:
+        fields = json.loads(Path(path).read_text())
+        fields["hidden_sizes"] = tuple(fields["hidden_sizes"])
+        config_class = algorithm(fields["algo"]).config_class()
+        return config_class(**fields)
+    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError) as err:
+        raise RunError(f"{path} is not a run's config: {error_summary(err)}") from err
 
 
 def write_checkpoint(path: Path, state: dict[str, Any]) -> None:
@@ -55,8 +76,102 @@ def write_checkpoint(path: Path, state: dict[str, Any]) -> None:
 
 
 def read_checkpoint(path: Path) -> dict[str, Any]:
-    """The checkpoint at ``path`` (it holds numpy and RNG states, so not weights-only)."""
-    return torch.load(path, weights_only=False)
+    """The checkpoint at ``path`` (it holds numpy and RNG states, so not weights-only);
+    :class:`RunError` naming the file if it is cut short, damaged or not a checkpoint."""
+    try:
+        state = torch.load(path, weights_only=False)
+    except Exception as err:  # torch reports a damaged file as OSError, EOFError, RuntimeError...
+        size = path.stat().st_size if path.exists() else 0
+        raise RunError(
+            f"{path} cannot be read ({size} bytes, {error_summary(err)}): it is truncated or "
+            "damaged (disk full, interrupted copy?)"
+        ) from err
+    missing = [
+        k
+        for k in ("iteration", "global_step", "model")
+        if not isinstance(state, dict) or k not in state
+    ]
+    if missing:
+        raise RunError(f"{path} is not a checkpoint of this trainer (no {missing[0]!r})")
+    return state
+
+
+def read_run(run_dir: str | os.PathLike) -> tuple[TrainConfig, dict[str, Any], tuple]:
+    """``(config, checkpoint, stamp)`` of the run in ``run_dir``, read without changing
+    anything; ``stamp`` identifies the checkpoint file read (see :func:`check_unchanged`).
+    :class:`RunError` if the directory, its config or its checkpoint is missing or unreadable."""
+    run_dir = Path(run_dir)
+    config_path, ckpt_path = run_dir / "config.json", run_dir / "checkpoint.pt"
+    if not run_dir.is_dir():
+        what = "is not a directory" if run_dir.exists() else "does not exist"
+        raise RunError(f"{run_dir} {what}: no run to read there")
+    if not config_path.is_file():
+        raise RunError(f"{config_path} does not exist: {run_dir} is not a run directory")
+    if not ckpt_path.is_file():
+        raise RunError(
+            f"{ckpt_path} does not exist: the run stopped before its first checkpoint; "
+            "start it again"
+        )
+    cfg = load_config(config_path)
+    stamp = _stamp(ckpt_path)
+    return cfg, read_checkpoint(ckpt_path), stamp
+
+
+def check_unchanged(path: Path, stamp: tuple) -> None:
+    """:class:`RunError` if ``path`` is no longer the file :func:`read_run` read (another
+    process wrote a checkpoint between that read and taking the :class:`RunLock`)."""
+    if not path.exists() or _stamp(path) != stamp:
+        raise RunError(f"{path} was rewritten by another process after it was read; resume again")
+
+
+def _stamp(path: Path) -> tuple:
+    st = path.stat()
+    return (st.st_ino, st.st_mtime_ns, st.st_size)
+
+
+def error_summary(err: BaseException) -> str:
+    """``"TypeName: first line of the message"``: an exception fit for a one-line error."""
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
+
+
+class RunLock:
+    """One process per run directory: an exclusive ``fcntl.flock`` on ``RUN_DIR/.lock``,
+    which holds the PID of the process that has it.
+
+    The OS releases the lock when its process ends, however it ends, so a killed run never
+    blocks its own resume. The file stays (deleting a lock file races with the next taker).
+    Without ``fcntl`` (not POSIX) nothing is locked.
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        self.run_dir = Path(run_dir)
+        self.path = self.run_dir / ".lock"
+        self._fd: int | None = None
+
+    def acquire(self) -> None:
+        """Take the lock, or :class:`RunError` naming the PID that holds it."""
+        if fcntl is None or self._fd is not None:
+            return
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise RunError(
+                f"{self.run_dir} is in use by another process (PID {holder}): one process per "
+                "run directory; wait for it to end or stop it (Ctrl-C checkpoints), then resume"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
 
 
 def truncate_metrics(run_dir: Path, iteration: int) -> None:
