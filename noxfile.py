@@ -98,3 +98,17 @@ def ray(session: nox.Session) -> None:
         *session.posargs,
         env={"RAY_USAGE_STATS_ENABLED": "0"},
     )
+
+
+@nox.session
+def lowest(session: nox.Session) -> None:
+    """The fast tests on the declared lower bounds of both packages (constraints-lowest.txt,
+    kept equal to the pyproject floors by tests/test_dependency_floors.py; torch is the CPU
+    2.13.0). gymnasium-robotics needs a newer gymnasium, so its comparisons skip here."""
+    floors = ["-c", "constraints-lowest.txt"]
+    session.install(*floors, TORCH)
+    session.install(*floors, "-e", "packages/mamujoco_pz", "-e", "packages/acppo")
+    session.install(*floors, "pytest", "pytest-xdist", "supersuit", "mpe2")
+    # The digests are pinned for the versions of constraints.txt, not for these.
+    ignore = ["--ignore", "tests/acppo/test_digests.py"]
+    session.run("pytest", "-m", "not slow", "-n", "2", *ignore, *session.posargs)

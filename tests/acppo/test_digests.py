@@ -4,7 +4,9 @@ Each run is the ``tuned`` preset on HalfCheetah 2x3 (episodes of 100 steps), 2 e
 4 iterations, seed 3 (MADDPG: 1200 env steps with 400 of warm-up), on one torch thread. The
 digest is a SHA-256 of every parameter and buffer of the final model (in ``state_dict`` order,
 float32 bytes); the evaluation is the deterministic return of 2 episodes. The committed results
-in ``docs/results/`` stay reproducible from the code as long as these pass.
+in ``docs/results/`` stay reproducible from the code as long as these pass. The pins hold for
+the versions in ``constraints.txt``: other versions of MuJoCo, numpy or torch round differently
+(``nox -s lowest`` leaves this file out).
 
 To re-pin after a deliberate change of behaviour, run this file as a script
 (``python tests/acppo/test_digests.py``) and paste its output into ``PINNED``; say why in the

@@ -193,6 +193,7 @@ class Trainer:
             if self._resumed_from is not None:
                 check_unchanged(self.run_dir / "checkpoint.pt", self._resumed_from)
                 truncate_metrics(self.run_dir, self.iteration)
+                self._resumed_from = None
             config = dataclasses.asdict(cfg)
             (self.run_dir / "config.json").write_text(json.dumps(config, indent=2))
             if not self.rollout.started:
