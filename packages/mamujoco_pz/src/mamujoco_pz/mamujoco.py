@@ -70,7 +70,7 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
     | ``max_cycles`` | v5 limit | episode length before truncation |
     | ``max_episode_steps`` | None | ``mamujoco_v1``'s name for ``max_cycles`` (it passes it on to ``gymnasium.make``); giving both with different values is an error |
     | ``gym_env`` | None | ``mamujoco_v1``'s third-party ``MujocoEnv`` to factorize: only None is accepted (we simulate our robots ourselves; use ``xml_file`` / task parameters and ``agent_factorization``) |
-    | ``**kwargs`` | robot's | v5 task parameters (``ctrl_cost_weight``, ``reset_noise_scale``, ...) and ``width``, ``height``, ``camera_id``, ``camera_name``, ``default_camera_config`` for rendering |
+    | ``**kwargs`` | robot's | v5 task parameters (``ctrl_cost_weight``, ``reset_noise_scale``, ...) and ``width``, ``height``, ``camera_id``, ``camera_name``, ``default_camera_config`` for rendering (default: a camera that follows the robot; see ``mamujoco_pz.rendering``) |
 
     ## ``mamujoco_v1`` attributes
     | attribute | what |
@@ -243,22 +243,9 @@ class MaMuJoCoEnv(ParallelEnv, EzPickle):
             gymnasium.logger.warn("render() called without a render_mode; pass render_mode=...")
             return None
         if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+            from mamujoco_pz.rendering import make_renderer
 
-            kw = self._render_kwargs
-            width, height = kw.get("width", 480), kw.get("height", 480)
-            self.model.vis.global_.offwidth = max(self.model.vis.global_.offwidth, width)
-            self.model.vis.global_.offheight = max(self.model.vis.global_.offheight, height)
-            self._renderer = MujocoRenderer(
-                self.model,
-                self._sim.datas[0],
-                kw.get("default_camera_config"),
-                width,
-                height,
-                1000,
-                kw.get("camera_id"),
-                kw.get("camera_name"),
-            )
+            self._renderer = make_renderer(self.model, self._sim.datas[0], self._render_kwargs)
         return self._renderer.render(self.render_mode)
 
     def close(self) -> None:
