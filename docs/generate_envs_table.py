@@ -1,7 +1,7 @@
 """Regenerate the task table of docs/envs.md from the code: `python docs/generate_envs_table.py`.
 
 The table sits between the BEGIN/END markers; `--check` exits non-zero when it is stale (a test
-runs that).
+runs that). It is the one `python -m mamujoco_pz --markdown` prints (mamujoco_pz.listing).
 """
 
 from __future__ import annotations
@@ -15,32 +15,11 @@ DOC = Path(__file__).with_name("envs.md")
 BEGIN, END = "<!-- BEGIN TASK TABLE -->", "<!-- END TASK TABLE -->"
 
 
-def _sizes(values: list[int]) -> str:
-    """`9, 9, 8` -> `9 x2, 8`; equal sizes collapse to `9 (all)`."""
-    if len(set(values)) == 1:
-        return f"{values[0]} (all)"
-    return ", ".join(str(v) for v in values)
-
-
 def table() -> str:
     warnings.simplefilter("ignore")
-    from mamujoco_pz import TASKS, parallel_env, task_id
+    from mamujoco_pz.listing import markdown_table, task_rows
 
-    rows = [
-        "| task id | scenario | agent_conf | agents | obs size per agent (obsk=1) "
-        "| action size per agent | state size | episode limit |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for scenario, conf in TASKS:
-        env = parallel_env(scenario, conf)
-        agents = env.possible_agents
-        obs = [env.observation_space(a).shape[0] for a in agents]
-        act = [env.action_space(a).shape[0] for a in agents]
-        rows.append(
-            f"| `{task_id(scenario, conf)}` | {scenario} | `{conf}` | {len(agents)} | "
-            f"{_sizes(obs)} | {_sizes(act)} | {env.state_space.shape[0]} | {env.max_cycles} |"
-        )
-    return "\n".join(rows)
+    return markdown_table(task_rows())
 
 
 def render(doc: str) -> str:

@@ -128,13 +128,13 @@ def third_party(name):
         if m is None:
             pytest.skip("gymnasium-robotics is not installed")
         return partial(m.parallel_env, "HalfCheetah", "2x3", max_episode_steps=40)
-    if name == "mpe2.simple_spread_v3":
-        m = pytest.importorskip("mpe2.simple_spread_v3")
+    if name == "mpe2.simple_spread_v4":
+        m = pytest.importorskip("mpe2.simple_spread_v4")
         return partial(m.parallel_env, N=3, max_cycles=25, continuous_actions=True)
-    try:  # multiwalker needs Box2D
-        m = importlib.import_module("pettingzoo.sisl.multiwalker_v9")
+    try:  # multiwalker needs Box2D (pettingzoo[sisl]); PettingZoo 1.28 ships v10
+        m = importlib.import_module("pettingzoo.sisl.multiwalker_v10")
     except ImportError as err:
-        pytest.skip(f"pettingzoo.sisl.multiwalker_v9 is not importable: {err}")
+        pytest.skip(f"pettingzoo.sisl.multiwalker_v10 is not importable: {err}")
     return partial(m.parallel_env, n_walkers=3, max_cycles=60)
 
 
@@ -294,7 +294,7 @@ def test_matches_hand_stepping(case, env_fn, n, steps, min_ends):
 
 @pytest.mark.parametrize(
     "name",
-    ["gymnasium_robotics.mamujoco_v1", "mpe2.simple_spread_v3", "pettingzoo.sisl.multiwalker_v9"],
+    ["gymnasium_robotics.mamujoco_v1", "mpe2.simple_spread_v4", "pettingzoo.sisl.multiwalker_v10"],
 )
 def test_third_party_env_matches_hand_stepping(name):
     env_fn = third_party(name)
