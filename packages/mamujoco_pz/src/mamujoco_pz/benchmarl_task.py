@@ -96,7 +96,7 @@ class MaMuJoCoClass(TaskClass):
             for key in list(spec[group].keys()):
                 if key != keep:
                     del spec[group][key]
-        if "state" in spec.keys():
+        if "state" in spec.keys():  # noqa: SIM118 (a Composite spec)
             del spec["state"]
         return spec
 
