@@ -1,13 +1,21 @@
-"""The command surface: `nox` runs lint and the fast tests; `nox -s slow` the long ones.
+"""The command surface: `nox` runs what CI runs (lint, the fast tests, every integration and the
+wheels); `nox -s slow` the long tests.
 
 PyTorch is installed from the local CPU build first (see README) so nothing pulls a CUDA build.
 """
 
 from __future__ import annotations
 
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
 import nox
 
-nox.options.sessions = ["lint", "tests"]
+# CI (.ci/run) runs exactly these, in this order.
+nox.options.sessions = ["lint", "tests", "integrations", "benchmarl", "package"]
 nox.options.default_venv_backend = "venv"
 nox.options.reuse_existing_virtualenvs = True
 
@@ -60,6 +68,42 @@ COMPAT = [
     "tianshou==2.0.1",
     "ray[rllib]==2.60.0",
 ]
+# The Ray rollout workers and the sweep runner: the acppo package's `ray` extra
+# (ray[default]==2.60.0, the same Ray as COMPAT's).
+RAY = ["-e", "packages/acppo[ray]"]
+# In the integration sessions an optional library that does not import fails its tests instead
+# of skipping them (tests/conftest.py); Ray's usage statistics are off: nothing is sent anywhere.
+INTEGRATION_ENV = {"MAMUJOCO_PZ_REQUIRE_OPTIONAL": "1", "RAY_USAGE_STATS_ENABLED": "0"}
+# BenchMARL 1.5.2 caps torchrl below 0.12, so it gets a venv of its own (the `benchmarl` extra).
+BENCHMARL_TEST = "tests/compat/test_benchmarl.py"
+
+
+def run_compat(session: nox.Session) -> None:
+    session.run(
+        "pytest",
+        "tests/compat",
+        f"--ignore={BENCHMARL_TEST}",
+        *session.posargs,
+        env=INTEGRATION_ENV,
+    )
+
+
+def run_ray(session: nox.Session) -> None:
+    session.run("pytest", "tests/acppo/test_distributed.py", *session.posargs, env=INTEGRATION_ENV)
+
+
+def run_reproduce(session: nox.Session) -> None:
+    session.run("pytest", "tests/acppo/test_reproduce.py", *session.posargs, env=INTEGRATION_ENV)
+
+
+@nox.session
+def integrations(session: nox.Session) -> None:
+    """compat, ray and reproduce in one venv (what CI runs; the pins are the same)."""
+    install(session)
+    session.install(TORCH, *COMPAT, *RAY)
+    run_compat(session)
+    run_ray(session)
+    run_reproduce(session)
 
 
 @nox.session
@@ -67,34 +111,74 @@ def compat(session: nox.Session) -> None:
     """SuperSuit, TorchRL, RLlib, Tianshou and mamujoco_v1 user code on our envs (tests/compat)."""
     install(session)
     session.install(TORCH, *COMPAT)
-    session.run("pytest", "tests/compat", *session.posargs)
+    run_compat(session)
 
 
 @nox.session
 def reproduce(session: nox.Session) -> None:
     """The sweep runner benchmarks/reproduce.py on its tiny grid with a local Ray instance."""
     install(session)
-    # Pinned like the compat session's ray (installed with TORCH, so pip fails rather than swap
-    # torch); usage statistics off: nothing is sent anywhere.
-    session.install(TORCH, "ray[default]==2.60.0")
-    session.run(
-        "pytest",
-        "tests/acppo/test_reproduce.py",
-        *session.posargs,
-        env={"RAY_USAGE_STATS_ENABLED": "0"},
-    )
+    session.install(TORCH, *RAY)
+    run_reproduce(session)
 
 
 @nox.session
 def ray(session: nox.Session) -> None:
     """Rollouts on Ray actors (--workers N): tests/acppo/test_distributed.py on a local Ray."""
     install(session)
-    # The acppo package's `ray` extra (ray[default]==2.60.0), installed with TORCH so pip fails
-    # rather than swap torch; usage statistics off: nothing is sent anywhere.
-    session.install(TORCH, "-e", "packages/acppo[ray]")
-    session.run(
-        "pytest",
-        "tests/acppo/test_distributed.py",
-        *session.posargs,
-        env={"RAY_USAGE_STATS_ENABLED": "0"},
-    )
+    session.install(TORCH, *RAY)
+    run_ray(session)
+
+
+@nox.session
+def benchmarl(session: nox.Session) -> None:
+    """BenchMARL's MAPPO on our envs (mamujoco_pz.benchmarl_task; tests/compat/test_benchmarl.py)."""
+    session.install(TORCH)
+    # benchmarl==1.5.2 with torchrl==0.11.1 (its newest allowed), installed with TORCH.
+    session.install(TORCH, "-e", "packages/mamujoco_pz[test,benchmarl]")
+    session.run("pytest", BENCHMARL_TEST, *session.posargs, env=INTEGRATION_ENV)
+
+
+WHEEL_PACKAGES = {"mamujoco_pz": "packages/mamujoco_pz", "acppo": "packages/acppo"}
+
+
+def check_wheel_contents(session: nox.Session, wheel: Path, name: str, source: str) -> None:
+    """Every file of the package's source tree (modules and any data) is in the wheel."""
+    src = Path(source) / "src"
+    expected = {
+        p.relative_to(src).as_posix()
+        for p in (src / name).rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts
+    }
+    with zipfile.ZipFile(wheel) as zf:
+        names = set(zf.namelist())
+    missing = sorted(expected - names)
+    if missing:
+        session.error(f"{wheel.name} lacks {missing}")
+    session.log(f"{wheel.name}: all {len(expected)} files of src/{name}")
+
+
+@nox.session
+def package(session: nox.Session) -> None:
+    """Build sdists and wheels, check them, install the wheels in a clean venv and smoke-test
+    them from outside the source tree (tests/package/smoke.py)."""
+    session.install("build==1.6.1", "twine==7.0.0")
+    tmp = Path(session.create_tmp()).resolve()
+    dist = tmp / "dist"
+    shutil.rmtree(dist, ignore_errors=True)
+    for name, source in WHEEL_PACKAGES.items():
+        session.run("python", "-m", "build", "--outdir", str(dist), source)
+        (wheel,) = dist.glob(f"{name}-*.whl")
+        check_wheel_contents(session, wheel, name, source)
+    session.run("twine", "check", "--strict", *sorted(str(p) for p in dist.iterdir()))
+    venv = tmp / "clean-venv"
+    shutil.rmtree(venv, ignore_errors=True)
+    session.run(sys.executable, "-m", "venv", str(venv), external=True)
+    python = str(venv / "bin" / "python")
+    wheels = sorted(str(p) for p in dist.glob("*.whl"))
+    session.run(python, "-m", "pip", "install", "--quiet", TORCH, external=True)
+    session.run(python, "-m", "pip", "install", "--quiet", TORCH, *wheels, external=True)
+    smoke = str(Path("tests/package/smoke.py").resolve())
+    with tempfile.TemporaryDirectory() as outside:  # nothing there imports from packages/*/src
+        session.chdir(outside)
+        session.run(python, smoke, external=True)

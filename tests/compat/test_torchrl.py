@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("torchrl")
 
 import torch  # noqa: E402
-from torchrl.collectors import MultiSyncCollector  # noqa: E402
+from torchrl.collectors import Collector, MultiSyncCollector  # noqa: E402
 from torchrl.envs import PettingZooWrapper  # noqa: E402
 from torchrl.envs.utils import MarlGroupMapType, check_env_specs  # noqa: E402
 
@@ -94,6 +94,18 @@ def test_heterogeneous_partition_default_grouping():
     except RuntimeError as err:
         assert "Failed to stack tensors" in str(err), err  # this limitation, not another
         raise
+
+
+def test_single_process_collector():
+    """``Collector`` (TorchRL 0.14's name for ``SyncDataCollector``) with a random policy."""
+    collector = Collector(make_half_cheetah, policy=None, frames_per_batch=50, total_frames=100)
+    try:
+        batches = list(collector)
+    finally:
+        collector.shutdown()
+    assert [b.batch_size for b in batches] == [(50,), (50,)]
+    assert batches[0]["next", "agent", "observation"].shape == (50, 2, 12)
+    assert torch.isfinite(batches[1]["next", "state"]).all()
 
 
 def test_multi_process_collector():
