@@ -179,6 +179,7 @@ def package(session: nox.Session) -> None:
     session.run(python, "-m", "pip", "install", "--quiet", TORCH, external=True)
     session.run(python, "-m", "pip", "install", "--quiet", TORCH, *wheels, external=True)
     smoke = str(Path("tests/package/smoke.py").resolve())
-    with tempfile.TemporaryDirectory() as outside:  # nothing there imports from packages/*/src
+    # Outside the repository (nox points TMPDIR into .nox): nothing there imports from the sources.
+    with tempfile.TemporaryDirectory(prefix="wheel-smoke-", dir="/tmp") as outside:
         session.chdir(outside)
         session.run(python, smoke, external=True)

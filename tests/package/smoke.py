@@ -24,9 +24,14 @@ import mamujoco_pz
 BIN = Path(sys.executable).parent  # the venv's console scripts
 
 
+PASSED = []
+
+
 def check(condition: bool, message: str) -> None:
     if not condition:
-        sys.exit(f"FAILED: {message}")
+        print(f"FAILED: {message}")
+        sys.exit(f"{len(PASSED)} passed, 1 failed")
+    PASSED.append(message)
     print(f"ok: {message}")
 
 
@@ -92,7 +97,7 @@ def main() -> None:
             result["iteration"] == 2 and np.isfinite(result["mean_return"]),
             f"acppo-eval: {result}",
         )
-    print("package smoke test passed")
+    print(f"{len(PASSED)} passed, 0 failed")
 
 
 if __name__ == "__main__":
