@@ -57,13 +57,15 @@ FOLLOWED = [
 ]
 
 
-def _robot_pixels(env) -> np.ndarray:
-    """Mask of the last frame's pixels that show the robot (any body but the world)."""
+def _robot_pixels(env, floor: bool = False) -> np.ndarray:
+    """Mask of the last frame's pixels that show the robot (any body but the world), or with
+    ``floor`` the world's geoms."""
     import mujoco
 
     viewer = env._renderer._get_viewer("rgb_array")  # its camera, as the last frame left it
     # Gymnasium's segmentation overflows on NumPy 2; MuJoCo's own renderer segments the scene.
-    renderer = mujoco.Renderer(env.model, viewer.viewport.height, viewer.viewport.width)
+    drawn = env._renderer.model  # the model the frames are drawn from (its floor drawn wider)
+    renderer = mujoco.Renderer(drawn, viewer.viewport.height, viewer.viewport.width)
     renderer.enable_segmentation_rendering()
     renderer.update_scene(env._sim.datas[0], camera=viewer.cam)
     seg = renderer.render()
@@ -72,7 +74,7 @@ def _robot_pixels(env) -> np.ndarray:
     objid, objtype = seg[..., 0], seg[..., 1]
     geom = (objtype == mujoco.mjtObj.mjOBJ_GEOM) & (objid >= 0)
     robot = np.zeros(objid.shape, bool)
-    robot[geom] = env.model.geom_bodyid[objid[geom]] != 0
+    robot[geom] = (drawn.geom_bodyid[objid[geom]] != 0) != floor
     return robot
 
 
@@ -114,6 +116,20 @@ def test_default_camera_follows_the_robot(scenario, conf):
     # the robot fills a good part of the frame at the start and is all still there 20 m away
     assert _span(first) > 0.3, _span(first)
     assert _span(moved) > 0.3 and moved.sum() > 0.7 * first.sum(), (first.sum(), moved.sum())
+
+
+@pytest.mark.render
+def test_floor_is_drawn_where_a_trained_cheetah_runs():
+    """The assets draw their floors 40 m wide; a trained cheetah runs 100 m and more."""
+    env = parallel_env("HalfCheetah", "6x1", render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    _render_or_skip(env)
+    start = _robot_pixels(env, floor=True).mean()
+    _move_roots(env, 150.0)
+    env.render()
+    far = _robot_pixels(env, floor=True).mean()
+    env.close()
+    assert start > 0.2 and far > 0.8 * start, (start, far)
 
 
 def test_camera_options_override_the_default():

@@ -8,10 +8,15 @@ the whole model's centre of mass (ManyAgentSwimmer's long chains, CoupledHalfChe
 cheetahs), far enough back that the robot fills a good part of the frame. Robots fixed to the
 world (Reacher, Pusher) keep Gymnasium's default view. ``camera_id``, ``camera_name`` and
 ``default_camera_config`` override all of this.
+
+The renderer draws from a copy of the model whose floor is drawn out to :data:`FLOOR_HALF_SIZE`
+(the assets' floors are drawn 40 m wide, and a trained cheetah runs past that edge into a void);
+the simulated model, whose planes collide everywhere anyway, is not touched.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -23,6 +28,25 @@ from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 # the gait, which the centre of mass does not follow exactly).
 FILL = 0.75
 TRACK_CAMERA = "track"
+FLOOR_HALF_SIZE = 1000.0  # m
+
+
+def render_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of ``model`` for drawing: the world's planes drawn out to ``FLOOR_HALF_SIZE``,
+    their checker squares kept at their size."""
+    drawn = copy.deepcopy(model)
+    planes = (drawn.geom_type == mujoco.mjtGeom.mjGEOM_PLANE) & (drawn.geom_bodyid == 0)
+    scaled: set[int] = set()
+    for g in np.nonzero(planes)[0]:
+        half = drawn.geom_size[g, :2].copy()
+        if (half <= 0).any() or (half >= FLOOR_HALF_SIZE).all():
+            continue  # drawn infinite already, or large enough
+        drawn.geom_size[g, :2] = FLOOR_HALF_SIZE
+        mat = drawn.geom_matid[g]
+        if mat >= 0 and not drawn.mat_texuniform[mat] and mat not in scaled:
+            drawn.mat_texrepeat[mat] *= FLOOR_HALF_SIZE / half
+            scaled.add(mat)
+    return drawn
 
 
 def robot_size(model: mujoco.MjModel, data: mujoco.MjData) -> float:
@@ -82,7 +106,8 @@ def default_camera(model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, Any]
 def make_renderer(
     model: mujoco.MjModel, data: mujoco.MjData, render_kwargs: dict[str, Any]
 ) -> MujocoRenderer:
-    """A ``MujocoRenderer`` for ``render_kwargs`` (width, height and the camera options)."""
+    """A ``MujocoRenderer`` of ``data`` for ``render_kwargs`` (width, height, camera options)."""
+    model = render_model(model)
     width, height = render_kwargs.get("width", 480), render_kwargs.get("height", 480)
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
