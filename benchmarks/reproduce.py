@@ -91,7 +91,7 @@ CURVE_COLUMNS = (
 )
 # Fields that change no result: not compared between a run directory's config and the grid's.
 PRESETS = ("tuned", "paper")
-"""The presets a grid can use (``acppo.config.preset``)."""
+"""The presets a grid can use (``acppo.registry.preset``)."""
 
 IGNORED_FIELDS = ("checkpoint_every", "progress", "run_dir", "worker_timeout_s")
 
@@ -112,7 +112,7 @@ class Grid:
     total_steps: int
     """Env steps per run (``--total-steps`` replaces it)."""
     preset: str = "tuned"
-    """``tuned`` or ``paper`` (``acppo.config.preset``)."""
+    """``tuned`` or ``paper`` (``acppo.registry.preset``)."""
     overrides: Mapping[str, Any] = field(default_factory=dict)
     """Config fields set on top of the preset; they are part of the run's name."""
 
@@ -125,6 +125,19 @@ class Experiment:
 
 MATRIX = ("matrix_game",)
 MUJOCO = ("HalfCheetah-6x1", "Walker2d-2x3", "Ant-4x2", "ManyAgentSwimmer-10x2")
+MUJOCO_STATE = ("HalfCheetah-6x1", "Walker2d-2x3", "Ant-4x2", "Humanoid-17x1")
+FULL_STATE = {"agent_obsk": None}
+"""The paper's information setting: every agent observes the full state."""
+READINGS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "network": {"advantage_source": "network"},
+    "centred": {"delta_centering": True},
+    "epoch": {"coefficient_every": "epoch"},
+    "alpha-one": {"coefficient": "one"},
+}
+"""ACPPO's readings of eq. 14-21 in the ablation (docs/algorithms/acppo.md), as overrides."""
+ABLATION_TASKS = ("HalfCheetah-6x1", "Ant-4x2")
+
 EXPERIMENTS: dict[str, Experiment] = {
     "matrix": Experiment(
         "Continuous matrix game (paper Fig. 4b): ACPPO-PS/-D vs MAPPO and HAPPO",
@@ -154,6 +167,51 @@ EXPERIMENTS: dict[str, Experiment] = {
             )
             for n in (5, 10, 20, 40, 80)
         ),
+    ),
+    "ablation": Experiment(
+        "Experiment A: ACPPO-PS's readings and alpha = 1 against IPPO with RMSprop, and ACPPO-HA's "
+        "update schemes, in the paper's setting (every agent observes the state)",
+        (
+            *(
+                Grid(ABLATION_TASKS, ("acppo-ps",), (1, 2, 3), 1_000_000, overrides=FULL_STATE | r)
+                for r in READINGS.values()
+            ),
+            Grid(
+                ABLATION_TASKS,
+                ("ippo",),
+                (1, 2, 3),
+                1_000_000,
+                overrides=FULL_STATE | {"optimizer": "rmsprop"},
+            ),
+            *(
+                Grid(
+                    ("HalfCheetah-6x1",),
+                    ("acppo-ha",),
+                    (1, 2, 3),
+                    1_000_000,
+                    overrides=FULL_STATE | {"update_scheme": scheme},
+                )
+                for scheme in ("simultaneous", "sequential")
+            ),
+        ),
+    ),
+    "mujoco_state": Experiment(
+        "Experiment B: the paper's comparison (Fig. 2) in the paper's setting (every agent "
+        "observes the state)",
+        (
+            Grid(
+                MUJOCO_STATE,
+                ("acppo-ps", "acppo-d", "mappo", "happo", "hatrpo", "ippo"),
+                (1, 2, 3),
+                1_000_000,
+                overrides=FULL_STATE,
+            ),
+        ),
+    ),
+    "mujoco_acppo": Experiment(
+        "Experiment C: ACPPO-PS and ACPPO-D with the state critics under partial observability "
+        "(agent_obsk=1), the rows that replace the earlier ACPPO rows of 'mujoco'",
+        (Grid(MUJOCO, ("acppo-ps", "acppo-d"), (1, 2, 3), 1_000_000),),
     ),
     "tiny": Experiment(
         "Smoke test: matrix game, 2 algorithms x 2 seeds, 20 iterations of 100 steps",
@@ -266,7 +324,7 @@ def expand(
 
 def build_config(run: Run):
     """The training config of ``run`` (the one the runner trains, and compares on a rerun)."""
-    from acppo.config import preset
+    from acppo.registry import preset
 
     cfg = preset(
         run.preset,
@@ -336,12 +394,12 @@ def _last_iteration(directory: Path) -> int:
 def checkpointable(cfg) -> bool:
     """Whether the task's vector env can save its state in a checkpoint (else a run cannot be
     resumed mid-way, only restarted)."""
-    from acppo.trainer import env_state, make_env
+    from acppo import envs
 
-    env = make_env(cfg, num_envs=1)
+    env = envs.make_env(cfg, num_envs=1)
     try:
         env.reset(seed=cfg.seed)
-        return env_state(env)[0] is not None
+        return envs.env_state(env)[0] is not None
     finally:
         getattr(env, "close", lambda: None)()
 
@@ -435,11 +493,12 @@ def sweep(
     *,
     num_cpus: float = 1.0,
     ray_address: str | None = None,
+    archive: Path | None = None,
     log=print,
 ) -> list[dict[str, Any]]:
     """Run what is not finished of ``runs`` as Ray tasks; one result dict per run (``outcome``:
     ``skipped``, ``finished``, ``resumed``, ``restarted`` or ``failed`` with ``error``), in
-    ``runs`` order."""
+    ``runs`` order. With ``archive``, each run is archived (:func:`archive_runs`) as it ends."""
     root = Path(root)
     results: dict[str, dict[str, Any]] = {}
     todo = []
@@ -492,6 +551,8 @@ def sweep(
                         }
                     results[result["run"]] = result
                     log(f"[{done}/{len(todo)}] {_describe(result)}")
+                    if archive is not None:
+                        archive_runs(root, archive, log=log)
         finally:
             if started:
                 ray.shutdown()
@@ -505,6 +566,53 @@ def sweep(
         if r.get("traceback"):
             log("    " + r["traceback"].rstrip().replace("\n", "\n    "))
     return ordered
+
+
+ARCHIVED_FILES = ("config.json", "eval.json", "metrics.csv", RUN_FILE)
+"""What ``--archive`` keeps of a finished run: enough for the summary, the curves and the
+diagnostics plots, a few hundred kB (no checkpoint, no TensorBoard events)."""
+
+
+def archive_runs(root: Path, archive: Path, log=print) -> int:
+    """Copy the finished runs' :data:`ARCHIVED_FILES` from ``root`` to ``archive/<run>/``
+    (atomically per file); returns how many runs were archived anew or updated."""
+    count = 0
+    for directory in sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []:
+        if not all((directory / f).exists() for f in ARCHIVED_FILES):
+            continue
+        target = archive / directory.name
+        fresh = False
+        for name in ARCHIVED_FILES:
+            src, dst = directory / name, target / name
+            if dst.exists() and dst.read_bytes() == src.read_bytes():
+                continue
+            target.mkdir(parents=True, exist_ok=True)
+            tmp = dst.with_name(dst.name + ".tmp")
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, dst)
+            fresh = True
+        count += fresh
+    if count:
+        log(f"archived {count} finished run(s) to {archive}")
+    return count
+
+
+def restore_runs(archive: Path, root: Path, log=print) -> int:
+    """Copy archived finished runs into ``root`` where ``root`` has no directory for them, so
+    that a grid continued on another machine skips them and summarises them; returns how many."""
+    count = 0
+    for source in sorted(p for p in archive.iterdir() if p.is_dir()) if archive.is_dir() else []:
+        target = root / source.name
+        if target.exists() or not all((source / f).exists() for f in ARCHIVED_FILES):
+            continue
+        tmp = root / (source.name + ".restoring")
+        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.copytree(source, tmp)
+        os.replace(tmp, target)
+        count += 1
+    if count:
+        log(f"restored {count} finished run(s) from {archive}")
+    return count
 
 
 def _describe(result: dict[str, Any]) -> str:
@@ -906,6 +1014,14 @@ def parser() -> argparse.ArgumentParser:
         "--summarize", action="store_true", help="only write the summary of the finished runs"
     )
     p.add_argument(
+        "--archive",
+        type=Path,
+        default=None,
+        help="keep the finished runs' small files (config, eval, metrics) here, e.g. "
+        "docs/results/<experiment>/runs, and restore them into the root before a sweep, so a "
+        "grid continues across machines without its run directories",
+    )
+    p.add_argument(
         "--from-csv",
         action="store_true",
         help="only redraw the plots and table from <root>/summary.csv and curves.csv",
@@ -923,8 +1039,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 2
         return 0
+    if args.archive is not None:
+        root.mkdir(parents=True, exist_ok=True)
+        restore_runs(args.archive, root)
     if args.summarize:
-        return 0 if summarize(root) else 1
+        written = summarize(root)
+        if args.archive is not None:
+            archive_runs(root, args.archive)
+        return 0 if written else 1
     from acppo.registry import ALGORITHMS
 
     unknown = [a for a in args.only_algos or () if a not in ALGORITHMS]
@@ -948,7 +1070,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         dry_run(runs, root)
         return 0
     try:
-        results = sweep(runs, root, num_cpus=args.num_cpus, ray_address=args.ray_address)
+        results = sweep(
+            runs,
+            root,
+            num_cpus=args.num_cpus,
+            ray_address=args.ray_address,
+            archive=args.archive,
+        )
     except KeyboardInterrupt:
         print("interrupted: run the same command again to resume", file=sys.stderr)
         return 130

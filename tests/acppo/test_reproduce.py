@@ -80,8 +80,23 @@ def test_grids_are_the_issues(reproduce):
     """The experiments' sizes, the run names, and the configs the runner builds."""
     count = {name: len(reproduce.expand(name)) for name in reproduce.EXPERIMENTS}
     # matrix: 4 algos x 5 seeds; mujoco: 4 tasks x 5 algos x 3 seeds, HATRPO on 4 tasks and
-    # MADDPG on 2 (3 seeds each) and 4 paper runs; epochs: 5 values x 3 seeds; tiny: 2 x 2.
-    assert count == {"matrix": 20, "mujoco": 82, "epochs": 15, "tiny": 4}
+    # MADDPG on 2 (3 seeds each) and 4 paper runs; epochs: 5 values x 3 seeds; tiny: 2 x 2;
+    # ablation: 2 tasks x (5 readings + IPPO-RMSprop) + 2 ACPPO-HA schemes, 3 seeds; mujoco_state:
+    # 4 tasks x 6 algos x 3 seeds; mujoco_acppo: 4 tasks x 2 algos x 3 seeds.
+    assert count == {
+        "matrix": 20,
+        "mujoco": 82,
+        "epochs": 15,
+        "tiny": 4,
+        "ablation": 42,
+        "mujoco_state": 72,
+        "mujoco_acppo": 24,
+    }
+    for name in ("ablation", "mujoco_state"):  # the paper's setting: every agent sees the state
+        assert all(reproduce.build_config(r).agent_obsk is None for r in reproduce.expand(name))
+    ablation = {r.name for r in reproduce.expand("ablation", seeds=[1])}
+    assert "Ant-4x2__acppo-ps__tuned__agent_obsk=None__coefficient=one__1M__s1" in ablation
+    assert "HalfCheetah-6x1__ippo__tuned__agent_obsk=None__optimizer=rmsprop__1M__s1" in ablation
     runs = reproduce.expand("epochs", total_steps=20_000, seeds=[7])
     assert [r.name for r in runs][:2] == [
         "HalfCheetah-6x1__acppo-ps__tuned__ppo_epochs=5__20k__s7",
@@ -266,9 +281,9 @@ def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
 def test_run_whose_env_cannot_be_saved_is_restarted(reproduce, tmp_path, monkeypatch):
     """A checkpoint without the env's state (an env whose instances do not pickle) cannot be
     resumed: the runner starts the run again, and it ends as an uninterrupted run does."""
-    import acppo.trainer
+    import acppo.envs
 
-    monkeypatch.setattr(acppo.trainer, "env_state", lambda env: (None, "instances do not pickle"))
+    monkeypatch.setattr(acppo.envs, "env_state", lambda env: (None, "instances do not pickle"))
     run = reproduce.expand("tiny")[0]
     directory = reproduce.run_dir(tmp_path / "grid", run)
     cfg = reproduce.build_config(run)
@@ -293,3 +308,29 @@ def test_only_presets_on_the_command_line(reproduce, tmp_path, capsys):
         reproduce.main([*argv, "--only-presets", "tunned"])
     assert exit_info.value.code == 2
     assert "invalid choice: 'tunned'" in capsys.readouterr().err
+
+
+def test_archive_keeps_finished_runs_and_a_new_machine_continues_from_it(reproduce, tmp_path):
+    """``--archive``: the finished runs' small files are kept; on a machine without the run
+    directories, they are restored, skipped and summarised like the originals."""
+    root, archive = tmp_path / "root", tmp_path / "archive"
+    runs = reproduce.expand("tiny")[:2]
+    for run in runs[:1]:  # one finished run, one not started
+        Trainer(reproduce.build_config(run), reproduce.run_dir(root, run)).train()
+        (reproduce.run_dir(root, run) / reproduce.RUN_FILE).write_text(json.dumps(run.as_dict()))
+    assert reproduce.archive_runs(root, archive) == 1
+    kept = archive / runs[0].name
+    assert sorted(p.name for p in kept.iterdir()) == sorted(reproduce.ARCHIVED_FILES)
+    assert reproduce.archive_runs(root, archive) == 0  # unchanged: nothing copied again
+
+    fresh = tmp_path / "fresh"  # the next machine: no run directories
+    assert reproduce.restore_runs(archive, fresh) == 1
+    plan = {row["run"].name: row["state"] for row in reproduce.plan(runs, fresh)}
+    assert plan == {runs[0].name: "done", runs[1].name: "new"}
+    assert reproduce.summarize(fresh)
+    summary = read_csv(fresh / "summary.csv")
+    assert [(r["algo"], r["seeds"]) for r in summary] == [("acppo-ps", "1")]
+    # A run directory already there is never overwritten by the archive.
+    (fresh / runs[0].name / "eval.json").write_text("{}")
+    assert reproduce.restore_runs(archive, fresh) == 0
+    assert (fresh / runs[0].name / "eval.json").read_text() == "{}"

@@ -35,6 +35,7 @@ __all__ = [
     "AgentMLP",
     "BatchedLinear",
     "GaussianActor",
+    "PerAgentActors",
     "ValueNet",
     "append_agent_id",
     "make_mlp",
@@ -115,7 +116,7 @@ class BatchedLinear(nn.Module):
 
     ``y[..., k, :] = x[..., k, :] @ weight[k] + bias[k]``: agent ``k``'s layer is
     ``nn.Linear(in_features, out_features)`` with ``weight = self.weight[k].T`` and
-    ``bias = self.bias[k]`` (see :meth:`agent_linear`).
+    ``bias = self.bias[k]``.
 
     Args:
         n_agents: number of independent layers.
@@ -151,14 +152,6 @@ class BatchedLinear(nn.Module):
         xa = x.movedim(-2, 0).reshape(self.n_agents, -1, self.in_features)
         y = torch.baddbmm(self.bias.unsqueeze(1), xa, self.weight)
         return y.reshape(self.n_agents, *lead, self.out_features).movedim(0, -2)
-
-    def agent_linear(self, k: int) -> nn.Linear:
-        """A standalone ``nn.Linear`` copy of agent ``k``'s layer (no shared storage)."""
-        layer = nn.Linear(self.in_features, self.out_features)
-        with torch.no_grad():
-            layer.weight.copy_(self.weight[k].T)
-            layer.bias.copy_(self.bias[k])
-        return layer.to(self.weight.device, self.weight.dtype)
 
     def extra_repr(self) -> str:
         return f"n_agents={self.n_agents}, in={self.in_features}, out={self.out_features}"
@@ -342,26 +335,35 @@ class GaussianActor(nn.Module):
 
     def distribution(self, obs: torch.Tensor) -> Normal:
         """``Normal(mean, std)`` with independent action dims (batch shape includes act_dim;
-        use :meth:`log_prob` / :meth:`entropy` for the sums over it)."""
+        :func:`acppo.policy.masked_log_prob_entropy` sums over the real ones)."""
         mean = self.body(obs)
         # validate_args=False: the std is positive by construction; the checks cost ~10% of an
         # update of small networks.
         return Normal(mean, self.std().expand_as(mean), validate_args=False)
 
-    def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """``log pi(a | o)`` summed over action dims: ``[..., (n_agents)]``."""
-        return self.distribution(obs).log_prob(actions).sum(-1)
 
-    def entropy(self, obs: torch.Tensor) -> torch.Tensor:
-        """Entropy summed over action dims: ``[..., (n_agents)]``."""
-        return self.distribution(obs).entropy().sum(-1)
+class PerAgentActors(nn.Module):
+    """One single-agent :class:`GaussianActor` per agent, for sequential updates in which each
+    agent has its own optimizer; ``mean``/``std`` give the ``[..., A, act_dim]`` stacks like a
+    multi-agent actor. Keyword args as :class:`GaussianActor`."""
 
-    def evaluate(
-        self, obs: torch.Tensor, actions: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(log_prob, entropy)`` from one forward pass (the PPO update needs both)."""
-        dist = self.distribution(obs)
-        return dist.log_prob(actions).sum(-1), dist.entropy().sum(-1)
+    def __init__(self, n_agents: int, obs_dim: int, act_dim: int, **kwargs: Any) -> None:
+        super().__init__()
+        self.actors = nn.ModuleList(
+            GaussianActor(obs_dim, act_dim, None, **kwargs) for _ in range(n_agents)
+        )
+
+    def __len__(self) -> int:
+        return len(self.actors)
+
+    def __getitem__(self, i: int) -> GaussianActor:
+        return self.actors[i]
+
+    def mean(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.stack([a.mean(obs[..., i, :]) for i, a in enumerate(self.actors)], dim=-2)
+
+    def std(self) -> torch.Tensor:
+        return torch.stack([a.std() for a in self.actors])
 
 
 class ValueNet(nn.Module):
@@ -396,42 +398,22 @@ class ValueNet(nn.Module):
         return self.body(obs).squeeze(-1)
 
 
-class AdvantageNet(nn.Module):
-    """Local advantage network ``A(o, a) -> scalar``, an MLP on ``concat(o, a)`` (paper eq. 18).
+class AdvantageNet(ValueNet):
+    """Local advantage network ``A(x, a) -> scalar``: a :class:`ValueNet` on ``concat(x, a)``
+    (paper eq. 18; ``x`` is an agent's observation or the state).
 
-    ``forward(obs [..., (n_agents,) obs_dim], actions [..., (n_agents,) act_dim])`` returns
-    ``[..., (n_agents)]``. Args as :class:`AgentMLP`.
+    ``forward(x [..., (n_agents,) in_dim], actions [..., (n_agents,) act_dim])`` returns
+    ``[..., (n_agents)]``; the other args as :class:`ValueNet`.
     """
 
-    def __init__(
-        self,
-        obs_dim: int,
-        act_dim: int,
-        n_agents: int | None = None,
-        sharing: Sharing = "shared",
-        hidden_sizes: Sequence[int] = (64,),
-        activation: str = "relu",
-        agent_id: bool = True,
-        last_gain: float = 1.0,
-    ):
-        super().__init__()
-        self.obs_dim = obs_dim
-        self.act_dim = act_dim
-        self.body = AgentMLP(
-            obs_dim + act_dim,
-            1,
-            n_agents,
-            sharing,
-            hidden_sizes,
-            activation,
-            last_gain=last_gain,
-            agent_id=agent_id,
-        )
+    def __init__(self, in_dim: int, act_dim: int, *args: Any, **kwargs: Any):
+        super().__init__(in_dim + act_dim, *args, **kwargs)
+        self.in_dim, self.act_dim = in_dim, act_dim
 
-    def forward(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        if obs.shape[-1] != self.obs_dim or actions.shape[-1] != self.act_dim:
+    def forward(self, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        if x.shape[-1] != self.in_dim or actions.shape[-1] != self.act_dim:
             raise ValueError(
-                f"expected obs [..., {self.obs_dim}] and actions [..., {self.act_dim}], got "
-                f"{tuple(obs.shape)} and {tuple(actions.shape)}"
+                f"expected inputs [..., {self.in_dim}] and actions [..., {self.act_dim}], got "
+                f"{tuple(x.shape)} and {tuple(actions.shape)}"
             )
-        return self.body(torch.cat([obs, actions], dim=-1)).squeeze(-1)
+        return super().forward(torch.cat([x, actions], dim=-1))
