@@ -64,7 +64,7 @@ def main() -> None:
     )
     check("usage: mamujoco-pz" in out.stdout, "mamujoco-pz --help")
 
-    from acppo.config import ACPPOConfig
+    from acppo.acppo import ACPPOConfig
     from acppo.trainer import Trainer
 
     with tempfile.TemporaryDirectory() as tmp:
