@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from operator import attrgetter
 from typing import Any
 
 import gymnasium
@@ -19,6 +20,7 @@ from mamujoco_pz.task import RENDER_KWARGS, TaskArgs, adopt, compile_task
 
 RENDER_MODES = ("human", "rgb_array", "depth_array")
 _COPY_0 = np.zeros(1, dtype=np.intp)
+_SHAPE_KIND = attrgetter("shape", "dtype.kind")
 
 
 class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
@@ -134,6 +136,13 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
         self._ctrl_from_flat = task.ctrl_from_flat
         self._act_dims = task.act_dims
         self._act_shapes = [(d,) for d in task.act_dims]
+        # The step's fast path compares each action's (shape, dtype kind) with these, and fills
+        # the agents' dicts from these templates (``dict.copy`` is cheaper than building one).
+        self._float_actions = [((d,), "f") for d in task.act_dims]
+        self._all_agents = tuple(self.possible_agents)
+        self._flags = {
+            flag: dict.fromkeys(self.possible_agents, flag) for flag in (False, True)
+        }
         self._sim = BatchSimulator(self.model, 1, self.robot.frame_skip, task.rne_post_constraint)
         self._core = StepCore(task, self._sim)
 
@@ -171,17 +180,16 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         step = self._core.step(self._ctrl(actions))
-        terminated, truncated = bool(step.terminated[0]), bool(step.truncated[0])
-        r = float(step.reward[0])
+        terminated, truncated = step.terminated.item(), step.truncated.item()
         info = {k: v[0] for k, v in step.infos.items()}
-        info["unstable"] = bool(step.unstable[0])
-        agents = self.agents
-        flat = step.features[0, self._obs_index]
+        info["unstable"] = step.unstable.item()
+        agents = self._all_agents  # step() only runs with every agent live (see _ctrl)
+        flat = step.features.take(self._obs_index)  # [1, F]: flat indices are row 0's
         out = (
-            {a: flat[s] for a, s in zip(agents, self._obs_slices)},
-            dict.fromkeys(agents, r),
-            dict.fromkeys(agents, terminated),
-            dict.fromkeys(agents, truncated),
+            dict(zip(agents, map(flat.__getitem__, self._obs_slices))),
+            dict.fromkeys(agents, step.reward.item()),
+            self._flags[terminated].copy(),
+            self._flags[truncated].copy(),
             dict.fromkeys(agents, info),
         )
         if terminated or truncated:
@@ -224,11 +232,11 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
     # -- internals -----------------------------------------------------------------------------
 
     def _observations(self) -> dict[str, np.ndarray]:
-        flat = self._core.features[0, self._obs_index]
-        return {a: flat[s] for a, s in zip(self.agents, self._obs_slices)}
+        flat = self._core.features.take(self._obs_index)
+        return dict(zip(self.agents, map(flat.__getitem__, self._obs_slices)))
 
     def _ctrl(self, actions: Mapping[str, Any]) -> np.ndarray:
-        """Validate the agents' actions and assemble ``ctrl[1, nu]``.
+        """Validate the agents' actions and assemble ``ctrl[1, nu]`` (a new array).
 
         The fast path handles well-formed arrays with a few cheap checks; anything else goes
         through :meth:`_ctrl_checked`, which accepts other array-likes or raises a precise error.
@@ -237,16 +245,18 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
         try:
             if not agents or len(actions) != len(agents):
                 raise KeyError
-            parts = [actions[a] for a in agents]
+            parts = list(map(actions.__getitem__, agents))
             # Real-valued arrays of the right shapes (anything else: the checked path).
-            if [a.shape if a.dtype.kind in "fiu" else None for a in parts] != self._act_shapes:
+            if list(map(_SHAPE_KIND, parts)) != self._float_actions and [
+                a.shape if a.dtype.kind in "fiu" else None for a in parts
+            ] != self._act_shapes:
                 raise KeyError
             flat = np.concatenate(parts, dtype=np.float64)
-        except (AttributeError, KeyError, TypeError, ValueError):
+        except (AttributeError, IndexError, KeyError, TypeError, ValueError):
             return self._ctrl_checked(actions)
-        # NaN or inf anywhere makes the dot product non-finite (so may huge values: the checked
-        # path then decides).
-        if not math.isfinite(flat @ flat):
+        # NaN or inf anywhere makes the sum non-finite (so may huge values: the checked path
+        # then decides).
+        if not math.isfinite(sum(flat.tolist())):
             return self._ctrl_checked(actions)
         if self._ctrl_from_flat is not None:
             flat = flat[self._ctrl_from_flat]
@@ -303,7 +313,7 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
         """Assemble the agents' actions into the single-agent action ``[nu]`` (validated)."""
         saved, self.agents = self.agents, self.possible_agents
         try:
-            return self._ctrl(actions)[0]
+            return self._ctrl(actions)[0]  # a new array
         finally:
             self.agents = saved
 
