@@ -27,7 +27,7 @@ class Step(NamedTuple):
     truncated: np.ndarray
     """``max_cycles`` reached, or the copy went unstable."""
     unstable: np.ndarray
-    """MuJoCo reset the copy, or its features are not finite."""
+    """MuJoCo reset the copy, or its features are not finite (may be read-only)."""
     infos: dict[str, np.ndarray]
     """Reward parts, then the robot's other infos (may be views: copy what must outlive the
     next step)."""

@@ -72,11 +72,15 @@ class DerivedChannel:
         reads: The raw MjData fields it needs (so the simulator knows, e.g., to run
             ``mj_rnePostConstraint``).
         fn: ``fn(get) -> [num_envs, size]``, ``get(name)`` returning a raw field's batch array.
+        clip: ``(field, low, high)`` when ``fn`` is ``np.minimum(np.maximum(field, low), high)``:
+            a step then computes it once with any channel of the same clip (Ant's v5
+            contact-force channel is ``cfrc_ext_clip1`` at the default range).
     """
 
     size: int
     reads: tuple[str, ...]
     fn: DerivedFn
+    clip: tuple[str, float, float] | None = None
 
 
 class FeatureLayout:
@@ -98,6 +102,10 @@ class FeatureLayout:
         sizes: dict[str, int] = {name: fn(model) for name, fn in RAW_SIZES.items()}
         self._derived_fns: dict[str, DerivedFn] = {}
         reads: dict[str, tuple[str, ...]] = {}
+        # Channels that are the same clip of the same field (computed once per step).
+        clips: dict[str, tuple[str, float, float]] = {
+            name: (src, -bound, bound) for name, (src, bound) in CLIPPED.items()
+        }
         for name, (src, fn) in COMMON_DERIVED.items():
             sizes[name] = sizes[src]
             self._derived_fns[name] = fn
@@ -106,6 +114,10 @@ class FeatureLayout:
             sizes[name] = ch.size
             self._derived_fns[name] = ch.fn
             reads[name] = ch.reads
+            if ch.clip is not None:
+                clips[name] = ch.clip
+            else:
+                clips.pop(name, None)
 
         used = sorted({ch for refs in ref_lists for ch, _ in refs})
         unknown = [ch for ch in used if ch not in sizes]
@@ -123,6 +135,15 @@ class FeatureLayout:
         self.size = total
         self._offsets = offsets
         self._sizes = sizes
+        first: dict[tuple[str, str, str], str] = {}
+        self._same_as: dict[str, str] = {}
+        """channel -> an earlier channel of the same clip"""
+        for ch in self.channels:
+            if ch in clips:
+                src, low, high = clips[ch]
+                # By repr, so that bounds 0.0 and -0.0 (different results) stay apart.
+                key = (src, repr(float(low)), repr(float(high)))
+                self._same_as[ch] = first.setdefault(key, ch)
 
     def index(self, refs: Sequence[Ref]) -> np.ndarray:
         """The flat index array of a reference list into the feature vector."""
@@ -206,9 +227,15 @@ class FeatureLayout:
             if len(views) == 1:
                 return lambda: views[0].astype(np.float64)
             return lambda: np.concatenate(views, axis=1)
+        # A channel of the same clip as an earlier one reuses its array (its position).
+        position = {ch: i for i, ch in enumerate(self.channels)}
+        same = [position[self._same_as.get(ch, ch)] for ch in self.channels]
+        plan = [(i, v, fn, j) for i, (v, fn, j) in enumerate(zip(views, fns, same))]
 
         def build() -> np.ndarray:
-            parts = [v if fn is None else fn(raw) for v, fn in zip(views, fns)]
+            parts: list[np.ndarray] = []
+            for i, v, fn, j in plan:
+                parts.append(v if fn is None else parts[j] if j < i else fn(raw))
             return np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0].astype(np.float64)
 
         return build

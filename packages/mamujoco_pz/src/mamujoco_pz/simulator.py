@@ -18,6 +18,16 @@ assert (_BADQVEL, _BADQACC) == (_BADQPOS + 1, _BADQPOS + 2), "mjtWarning order c
 _BAD = slice(_BADQPOS, _BADQACC + 1)
 
 
+def _frozen(flags: list[bool]) -> np.ndarray:
+    out = np.array(flags)
+    out.flags.writeable = False
+    return out
+
+
+_STABLE, _UNSTABLE = _frozen([False]), _frozen([True])
+"""What a one-copy :meth:`BatchSimulator.step` returns (shared, read-only)."""
+
+
 class Simulator:
     """N independent copies of one MuJoCo model, stepped together and read as arrays.
 
@@ -119,7 +129,16 @@ class BatchSimulator(Simulator):
         return np.stack([getattr(d, name) for d in self.datas])
 
     def step(self, ctrl: np.ndarray) -> np.ndarray:
+        """See :meth:`Simulator.step`; with one copy the result is a shared read-only array."""
         m, fs, rne = self.model, self.frame_skip, self.rne_post_constraint
+        if self.num_envs == 1:
+            d, ctrl_view, bad = self._copies[0]
+            before = sum(bad.tolist())
+            ctrl_view[:] = ctrl[0]
+            mujoco.mj_step(m, d, nstep=fs)
+            if rne:
+                mujoco.mj_rnePostConstraint(m, d)
+            return _STABLE if sum(bad.tolist()) == before else _UNSTABLE
         unstable = np.zeros(self.num_envs, dtype=bool)
         for i, (d, ctrl_view, bad) in enumerate(self._copies):
             before = sum(bad.tolist())

@@ -77,7 +77,10 @@ def derived(model: mujoco.MjModel, p: Params) -> dict[str, DerivedChannel]:
     low, high = (float(v) for v in p["contact_force_range"])
     return {
         CONTACT_CHANNEL: DerivedChannel(
-            model.nbody * 6, ("cfrc_ext",), lambda get: clip(get("cfrc_ext"), low, high)
+            model.nbody * 6,
+            ("cfrc_ext",),
+            lambda get: clip(get("cfrc_ext"), low, high),
+            clip=("cfrc_ext", low, high),
         )
     }
 

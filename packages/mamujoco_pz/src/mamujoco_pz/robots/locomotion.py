@@ -30,7 +30,6 @@ from mamujoco_pz.robots.base import (
     Outcome,
     Params,
     clip,
-    ctrl_cost,
     in_range,
     qpos_qvel_state,
     row_norm2,
@@ -173,11 +172,14 @@ class Locomotion(Dynamics):
         after = self.position(sim, p).copy()
         velocity = (after - before) / sim.dt
         x_velocity = velocity[:, 0]
-        forward = x_velocity * p["forward_reward_weight"]
+        weight = p["forward_reward_weight"]
+        forward = x_velocity if weight == 1.0 else x_velocity * weight  # x * 1.0 is x
+        # The costs are summed negated: -(w * c) is (-w) * c and g - (a + b) is
+        # g + ((-a) + (-b)) in IEEE arithmetic, so v5's rounding is kept with fewer operations.
         ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
-        ctrl = ctrl_cost(ctrl_source, p["ctrl_cost_weight"])
-        parts = {"reward_forward": forward, "reward_ctrl": -ctrl}
-        gains, costs = forward, ctrl
+        neg_ctrl = -float(p["ctrl_cost_weight"]) * row_norm2(ctrl_source, ctrl_source)
+        parts = {"reward_forward": forward, "reward_ctrl": neg_ctrl}
+        gains, neg_costs = forward, neg_ctrl
         terminated = None
         if self.healthy is not None:
             # One health check for the survive reward and the termination.
@@ -188,11 +190,11 @@ class Locomotion(Dynamics):
             if p.get("terminate_when_unhealthy", True):
                 terminated = ~healthy
         if self.contact is not None:
-            contact = self.contact_cost(sim, p)
-            costs = costs + contact
-            parts["reward_contact"] = -contact
+            neg_contact = -self.contact_cost(sim, p)
+            neg_costs = neg_costs + neg_contact
+            parts["reward_contact"] = neg_contact
         infos = self._infos(sim, velocity, x_velocity)
-        return Outcome(gains - costs, parts, infos, terminated, after)
+        return Outcome(gains + neg_costs, parts, infos, terminated, after)
 
     def contact_cost(self, sim: Simulator, p: Params) -> np.ndarray:
         forces = sim.field("cfrc_ext")
