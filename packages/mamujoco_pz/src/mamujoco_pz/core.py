@@ -33,6 +33,19 @@ class Step(NamedTuple):
     next step)."""
 
 
+class OneStep(NamedTuple):
+    """What one step of a one-copy batch produced (:meth:`StepCore.step_one`), as scalars."""
+
+    features: np.ndarray
+    """``[1, F]``, as :attr:`Step.features`."""
+    reward: float
+    terminated: bool
+    truncated: bool
+    unstable: bool
+    infos: dict[str, Any]
+    """A new dict: reward parts, then the robot's other infos."""
+
+
 class StepCore:
     """The simulation state of a compiled task's copies and the one step rule over them.
 
@@ -88,6 +101,27 @@ class StepCore:
     def reset_infos(self) -> dict[str, np.ndarray]:
         """The infos of a reset: reward parts zero, the other infos of the current state."""
         return self._dynamics.reset_infos(self.sim, self._params)
+
+    def step_one(self, ctrl: np.ndarray) -> OneStep:
+        """:meth:`step` of a one-copy batch, with the same rules on Python scalars (numpy's
+        per-call overhead dominates at ``num_envs == 1``); the results are those of
+        :meth:`step` to the last bit."""
+        sim, dyn, p = self.sim, self._dynamics, self._params
+        unstable = sim.step(ctrl).item()
+        features = self.build_features()
+        reward, infos, terminated, after = dyn.outcome_one(sim, self.before, ctrl, p)
+        if not math.isfinite(np.add.reduce(features, axis=None)):
+            unstable = unstable or not math.isfinite(np.add.reduce(features, axis=1).item())
+            features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
+        if not math.isfinite(reward):
+            reward = 0.0
+        self._calls += 1
+        truncated = unstable or self._calls >= self._first_deadline
+        terminated = bool(terminated)
+        self.features = features
+        if not (terminated or truncated):
+            self.before = dyn.pre_step(sim, p) if after is None else after
+        return OneStep(features, reward, terminated, truncated, unstable, infos)
 
     def step(self, ctrl: np.ndarray) -> Step:
         """Apply ``ctrl[num_envs, nu]``, advance every copy and apply the task's rules.

@@ -179,15 +179,15 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
         return self._observations(), {a: info for a in self.agents}
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        step = self._core.step(self._ctrl(actions))
-        terminated, truncated = step.terminated.item(), step.truncated.item()
-        info = {k: v[0] for k, v in step.infos.items()}
-        info["unstable"] = step.unstable.item()
+        step = self._core.step_one(self._ctrl(actions))
+        terminated, truncated = step.terminated, step.truncated
+        info = step.infos
+        info["unstable"] = step.unstable
         agents = self._all_agents  # step() only runs with every agent live (see _ctrl)
         flat = step.features.take(self._obs_index)  # [1, F]: flat indices are row 0's
         out = (
             dict(zip(agents, map(flat.__getitem__, self._obs_slices))),
-            dict.fromkeys(agents, step.reward.item()),
+            dict.fromkeys(agents, step.reward),
             self._flags[terminated].copy(),
             self._flags[truncated].copy(),
             dict.fromkeys(agents, info),

@@ -48,6 +48,17 @@ class Outcome(NamedTuple):
     """:meth:`Dynamics.pre_step` of the state after the step, or None: the core calls it."""
 
 
+class OneOutcome(NamedTuple):
+    """What :meth:`Dynamics.outcome_one` returns for the step of a one-copy batch."""
+
+    reward: float
+    infos: dict[str, Any]
+    """The reward parts, then the other ``infos``, as scalars."""
+    terminated: bool | None
+    before: Any = None
+    """As :attr:`Outcome.before`."""
+
+
 class Dynamics:
     """Batched task rules of one robot (reward, termination, reset), mirroring Gymnasium v5.
 
@@ -78,6 +89,18 @@ class Dynamics:
         next where it falls out of the reward (what the step core calls; a robot overrides it to
         share work between the three)."""
         return Outcome(*self.reward(sim, before, action, p), self.terminated(sim, p))
+
+    def outcome_one(self, sim: Simulator, before: Any, action: np.ndarray, p: Params) -> OneOutcome:
+        """:meth:`outcome` of a one-copy batch as scalars (what the ParallelEnv's steps call).
+
+        A robot overrides it to compute on Python floats, where numpy's per-call overhead
+        dominates; the values must stay those of :meth:`outcome` to the last bit. ``before`` is
+        what :meth:`pre_step` or the previous call returned.
+        """
+        reward, parts, extra, term, after = self.outcome(sim, before, action, p)
+        infos = {k: v[0] for k, v in parts.items()}
+        infos.update({k: v[0] for k, v in extra.items()})
+        return OneOutcome(reward.item(), infos, None if term is None else term.item(), after)
 
     def reset_state(
         self, rng: np.random.Generator, init_qpos: np.ndarray, init_qvel: np.ndarray, p: Params

@@ -27,6 +27,7 @@ import numpy as np
 
 from mamujoco_pz.robots.base import (
     Dynamics,
+    OneOutcome,
     Outcome,
     Params,
     clip,
@@ -45,6 +46,8 @@ a view of the simulator's state: the task copies it where it must outlive the st
 HealthFn = Callable[["Simulator", Params], np.ndarray]
 InfoFn = Callable[["Simulator", np.ndarray], dict[str, np.ndarray]]
 """``infos(sim, velocity[N, 1 or 2]) -> {name: [N]}``: the v5 infos beyond ``x_velocity``."""
+OneInfoFn = Callable[["Simulator", list[float]], dict[str, float]]
+"""The same infos of a one-copy batch as Python floats, ``velocity`` a list."""
 
 
 # -- tracked positions --------------------------------------------------------------------------
@@ -102,17 +105,43 @@ def xy_infos(sim: Simulator, velocity: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
+def x_infos_one(sim: Simulator, velocity: list[float]) -> dict[str, float]:
+    return {"x_position": sim.field("qpos").item(0)}
+
+
+def x_z_infos_one(sim: Simulator, velocity: list[float]) -> dict[str, float]:
+    qpos = sim.field("qpos")
+    return {
+        "x_position": qpos.item(0),
+        "z_distance_from_origin": qpos.item(1) - float(sim.init_qpos[1]),
+    }
+
+
+def xy_infos_one(sim: Simulator, velocity: list[float]) -> dict[str, float]:
+    x, y = sim.field("qpos").tolist()[0][:2]
+    return {
+        "x_position": x,
+        "y_position": y,
+        "distance_from_origin": float(np.hypot(x, y)),  # the ufunc, as for the batch
+        "y_velocity": velocity[1],
+    }
+
+
 @dataclass(frozen=True)
 class Infos:
-    """A robot's v5 infos beyond ``x_velocity``: their names and the function computing them."""
+    """A robot's v5 infos beyond ``x_velocity``: their names and the functions computing them
+    for a batch and, as Python floats, for one copy."""
 
     keys: tuple[str, ...]
     fn: InfoFn
+    one: OneInfoFn
 
 
-X_INFOS = Infos(("x_position",), x_infos)
-X_Z_INFOS = Infos(("x_position", "z_distance_from_origin"), x_z_infos)
-XY_INFOS = Infos(("x_position", "y_position", "distance_from_origin", "y_velocity"), xy_infos)
+X_INFOS = Infos(("x_position",), x_infos, x_infos_one)
+X_Z_INFOS = Infos(("x_position", "z_distance_from_origin"), x_z_infos, x_z_infos_one)
+XY_INFOS = Infos(
+    ("x_position", "y_position", "distance_from_origin", "y_velocity"), xy_infos, xy_infos_one
+)
 
 
 # -- health checks ------------------------------------------------------------------------------
@@ -195,6 +224,41 @@ class Locomotion(Dynamics):
             parts["reward_contact"] = neg_contact
         infos = self._infos(sim, velocity, x_velocity)
         return Outcome(gains + neg_costs, parts, infos, terminated, after)
+
+    def outcome_one(
+        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
+    ) -> OneOutcome:
+        """:meth:`outcome` of one copy on Python floats: the same operations in the same order
+        (IEEE arithmetic rounds a float64 operation alike in numpy and Python), the reductions
+        by the same numpy calls. ``before`` may be :meth:`pre_step`'s array; the returned one
+        is a list of floats."""
+        after = self.position(sim, p).tolist()[0]
+        if isinstance(before, np.ndarray):
+            before = before.tolist()[0]
+        dt = sim.dt
+        velocity = [(a - b) / dt for a, b in zip(after, before)]
+        x_velocity = velocity[0]
+        forward = x_velocity * p["forward_reward_weight"]
+        ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
+        neg_ctrl = -float(p["ctrl_cost_weight"]) * row_norm2(ctrl_source, ctrl_source).item()
+        infos = {"reward_forward": forward, "reward_ctrl": neg_ctrl}
+        gains, neg_costs = forward, neg_ctrl
+        terminated = None
+        if self.healthy is not None:
+            healthy = self.healthy(sim, p).item()
+            survive = float(healthy) * float(p["healthy_reward"])
+            gains = gains + survive
+            infos["reward_survive"] = survive
+            if p.get("terminate_when_unhealthy", True):
+                terminated = not healthy
+        if self.contact is not None:
+            neg_contact = -self.contact_cost(sim, p).item()
+            neg_costs = neg_costs + neg_contact
+            infos["reward_contact"] = neg_contact
+        infos["x_velocity"] = x_velocity
+        if self.infos is not None:
+            infos.update(self.infos.one(sim, velocity))
+        return OneOutcome(gains + neg_costs, infos, terminated, after)
 
     def contact_cost(self, sim: Simulator, p: Params) -> np.ndarray:
         forces = sim.field("cfrc_ext")
