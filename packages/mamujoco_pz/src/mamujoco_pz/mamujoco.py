@@ -140,9 +140,7 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
         # the agents' dicts from these templates (``dict.copy`` is cheaper than building one).
         self._float_actions = [((d,), "f") for d in task.act_dims]
         self._all_agents = tuple(self.possible_agents)
-        self._flags = {
-            flag: dict.fromkeys(self.possible_agents, flag) for flag in (False, True)
-        }
+        self._flags = {flag: dict.fromkeys(self.possible_agents, flag) for flag in (False, True)}
         self._sim = BatchSimulator(self.model, 1, self.robot.frame_skip, task.rne_post_constraint)
         self._core = StepCore(task, self._sim)
 
@@ -247,9 +245,10 @@ class MaMuJoCoEnv(AgentSpaces, ParallelEnv, EzPickle):
                 raise KeyError
             parts = list(map(actions.__getitem__, agents))
             # Real-valued arrays of the right shapes (anything else: the checked path).
-            if list(map(_SHAPE_KIND, parts)) != self._float_actions and [
-                a.shape if a.dtype.kind in "fiu" else None for a in parts
-            ] != self._act_shapes:
+            if (
+                list(map(_SHAPE_KIND, parts)) != self._float_actions
+                and [a.shape if a.dtype.kind in "fiu" else None for a in parts] != self._act_shapes
+            ):
                 raise KeyError
             flat = np.concatenate(parts, dtype=np.float64)
         except (AttributeError, IndexError, KeyError, TypeError, ValueError):

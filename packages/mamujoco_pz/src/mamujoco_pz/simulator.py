@@ -227,8 +227,8 @@ class ThreadedSimulator(Simulator):
         self.init_qvel = self._qvel[0].copy()
         self._cfrc_ext = np.zeros((num_envs, model.nbody, 6))
         self._scratch = mujoco.MjData(model) if rne_post_constraint else None
-        # Instability counters: the batch's per-copy warning numbers.
-        self._unstable_warnings = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1]
+        # Instability counters: a live view of the batch's per-copy warning numbers.
+        self._unstable_warnings = self._batch.warning[:, _BAD, 1]
 
     def get_data(self, i: int) -> mujoco.MjData:
         """A fresh MjData holding copy ``i`` (a copy: writing to it does not change the batch)."""
@@ -253,7 +253,7 @@ class ThreadedSimulator(Simulator):
     def step(self, ctrl: np.ndarray) -> np.ndarray:
         from mujoco.batch import SimulationError
 
-        before = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
+        before = np.add.reduce(self._unstable_warnings, axis=1)
         self._ctrl[:] = ctrl
         failed = np.zeros(self.num_envs, dtype=bool)
         try:
@@ -266,7 +266,7 @@ class ThreadedSimulator(Simulator):
                 self._batch.get_data(i, scratch)
                 mujoco.mj_rnePostConstraint(m, scratch)
                 self._cfrc_ext[i] = scratch.cfrc_ext
-        after = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
+        after = np.add.reduce(self._unstable_warnings, axis=1)
         return failed | (after != before)
 
     def save(self) -> dict[str, np.ndarray]:

@@ -225,9 +225,7 @@ class Locomotion(Dynamics):
         infos = self._infos(sim, velocity, x_velocity)
         return Outcome(gains + neg_costs, parts, infos, terminated, after)
 
-    def outcome_one(
-        self, sim: Simulator, before: Any, action: np.ndarray, p: Params
-    ) -> OneOutcome:
+    def outcome_one(self, sim: Simulator, before: Any, action: np.ndarray, p: Params) -> OneOutcome:
         """:meth:`outcome` of one copy on Python floats: the same operations in the same order
         (IEEE arithmetic rounds a float64 operation alike in numpy and Python), the reductions
         by the same numpy calls. ``before`` may be :meth:`pre_step`'s array; the returned one
