@@ -216,27 +216,45 @@ class FeatureLayout:
 
         Args:
             raw: ``raw(field) -> [num_envs, size]``.
-            stable: ``raw`` returns the same live view on every call (one copy of MjData), so the
-                views can be fetched once here instead of on every step.
+            stable: ``raw`` returns the same live view on every call (one copy of MjData, or
+                ``mujoco.batch``'s bound arrays), so the views can be fetched once here instead
+                of on every step. The builder then fills one buffer in place and returns it
+                on every call (the same values as :meth:`build`; a caller keeps what must
+                outlive the next call as a copy, e.g. a gather).
         """
         if not stable:
             return lambda: self.build(raw)
         views = [None if ch in self._derived_fns else raw(ch) for ch in self.channels]
         fns = [self._derived_fns.get(ch) for ch in self.channels]
+        spans = [
+            slice(self._offsets[ch], self._offsets[ch] + self._sizes[ch]) for ch in self.channels
+        ]
+        out: np.ndarray | None = None
         if all(fn is None for fn in fns):
-            if len(views) == 1:
-                return lambda: views[0].astype(np.float64)
-            return lambda: np.concatenate(views, axis=1)
+            pairs = list(zip(spans, views))
+            out = np.empty((views[0].shape[0], self.size))
+
+            def copy_raw() -> np.ndarray:
+                for span, view in pairs:
+                    out[:, span] = view
+                return out
+
+            return copy_raw
         # A channel of the same clip as an earlier one reuses its array (its position).
         position = {ch: i for i, ch in enumerate(self.channels)}
         same = [position[self._same_as.get(ch, ch)] for ch in self.channels]
         plan = [(i, v, fn, j) for i, (v, fn, j) in enumerate(zip(views, fns, same))]
 
         def build() -> np.ndarray:
+            nonlocal out
             parts: list[np.ndarray] = []
             for i, v, fn, j in plan:
                 parts.append(v if fn is None else parts[j] if j < i else fn(raw))
-            return np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0].astype(np.float64)
+            if out is None:
+                out = np.empty((parts[0].shape[0], self.size))
+            for span, part in zip(spans, parts):
+                out[:, span] = part
+            return out
 
         return build
 
