@@ -15,6 +15,10 @@ import numpy as np
 from mamujoco_pz.simulator import Simulator
 from mamujoco_pz.task import CompiledTask
 
+_BOUND = 1e300
+_SMALL = 64
+"""Feature vectors up to this size are checked on Python floats (:meth:`StepCore._bounded`)."""
+
 
 class Step(NamedTuple):
     """What one step of the batch produced (arrays ``[num_envs]`` unless stated)."""
@@ -73,6 +77,16 @@ class StepCore:
         self._calls = 0
         self._start = np.zeros(sim.num_envs, dtype=np.int64)
         self._first_deadline = task.max_cycles  # the first call at which a copy truncates
+        self._small = sim.num_envs == 1 and task.layout.size <= _SMALL
+
+    def _bounded(self, features: np.ndarray) -> bool:
+        """Whether a small one-copy feature vector is finite with every entry within 1e300: then
+        no order of summing it overflows, so the reduction that decides "unstable" is finite
+        (checked on Python floats, cheaper than the reduction at this size)."""
+        if self._small:
+            row = features.tolist()[0]
+            return math.isfinite(sum(row)) and min(row) >= -_BOUND and max(row) <= _BOUND
+        return False
 
     @property
     def steps(self) -> np.ndarray:
@@ -110,7 +124,7 @@ class StepCore:
         unstable = sim.step(ctrl).item()
         features = self.build_features()
         reward, infos, terminated, after = dyn.outcome_one(sim, self.before, ctrl, p)
-        if not math.isfinite(np.add.reduce(features, axis=None)):
+        if not self._bounded(features) and not math.isfinite(np.add.reduce(features, axis=None)):
             unstable = unstable or not math.isfinite(np.add.reduce(features, axis=1).item())
             features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
         if not math.isfinite(reward):

@@ -237,8 +237,9 @@ class Locomotion(Dynamics):
         velocity = [(a - b) / dt for a, b in zip(after, before)]
         x_velocity = velocity[0]
         forward = x_velocity * p["forward_reward_weight"]
-        ctrl_source = sim.field("ctrl") if self.ctrl_on_data else action
-        neg_ctrl = -float(p["ctrl_cost_weight"]) * row_norm2(ctrl_source, ctrl_source).item()
+        row = (sim.field("ctrl") if self.ctrl_on_data else action)[0]
+        # ndarray.dot of two float64 rows is the BLAS dot np.vecdot's loop calls, at less cost.
+        neg_ctrl = -float(p["ctrl_cost_weight"]) * float(row.dot(row))
         infos = {"reward_forward": forward, "reward_ctrl": neg_ctrl}
         gains, neg_costs = forward, neg_ctrl
         terminated = None
