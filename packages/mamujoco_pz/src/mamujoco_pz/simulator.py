@@ -6,6 +6,8 @@ physics (observations, rewards, terminations) is computed for the whole batch wi
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 import mujoco
 import numpy as np
 
@@ -26,6 +28,20 @@ def _frozen(flags: list[bool]) -> np.ndarray:
 
 _STABLE, _UNSTABLE = _frozen([False]), _frozen([True])
 """What a one-copy :meth:`BatchSimulator.step` returns (shared, read-only)."""
+
+_DERIVED_READ = (
+    "qfrc_actuator",
+    "cinert",
+    "cvel",
+    "xpos",
+    "xipos",
+    "ten_length",
+    "ten_velocity",
+    "ten_J",
+)
+"""The derived MjData fields the tasks read (the rewards read ``xpos`` and ``xipos``)."""
+_OBSERVED_ONLY = frozenset({"qfrc_actuator", "cinert", "cvel"})
+"""Of those, the fields only observations read."""
 
 
 class Simulator:
@@ -177,6 +193,9 @@ class ThreadedSimulator(Simulator):
         frame_skip: MuJoCo steps per env step.
         rne_post_constraint: Compute ``cfrc_ext`` after each step (see above).
         num_threads: Threads stepping the batch (the calling thread included).
+        observed: The raw fields the task's features read (``FeatureLayout.raw_fields``);
+            ``qfrc_actuator``, ``cinert`` and ``cvel``, which only observations read, are bound
+            only if listed (None: always).
     """
 
     def __init__(
@@ -186,6 +205,7 @@ class ThreadedSimulator(Simulator):
         frame_skip: int,
         rne_post_constraint: bool,
         num_threads: int = 1,
+        observed: Collection[str] | None = None,
     ) -> None:
         try:
             from mujoco import batch as mj_batch
@@ -202,19 +222,13 @@ class ThreadedSimulator(Simulator):
             model, nsim=num_envs, nthread=num_threads, persistent=rne_post_constraint
         )
         self._batch.reset()
-        # Bind every field the tasks read now: a field bound between calls reads zero until the
-        # batch's next call.
+        # Bind every field the task reads now: a field bound between calls reads zero until the
+        # batch's next call. Each bound derived field is copied out after every call, so the
+        # per-body fields only observations read are bound only when observed.
         self._bound: dict[str, np.ndarray] = {}
-        for name in (
-            "qfrc_actuator",
-            "cinert",
-            "cvel",
-            "xpos",
-            "xipos",
-            "ten_length",
-            "ten_velocity",
-            "ten_J",
-        ):
+        for name in _DERIVED_READ:
+            if name in _OBSERVED_ONLY and observed is not None and name not in observed:
+                continue
             if name.startswith("ten_") and model.ntendon == 0:
                 continue
             self._bound[name] = self._batch.bind(name)

@@ -110,6 +110,7 @@ class MaMuJoCoVectorEnv(AgentSpaces):
             task.robot.frame_skip,
             task.rne_post_constraint,
             num_threads=num_threads,
+            observed=task.layout.raw_fields,
         )
         self._core = StepCore(task, self._sim)
         self._core.features = self._core.build_features()
