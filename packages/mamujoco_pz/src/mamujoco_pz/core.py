@@ -163,7 +163,7 @@ class StepCore:
             terminated = np.zeros(sim.num_envs, dtype=bool)
             done = truncated
         else:
-            terminated = term.copy()
+            terminated = term  # a new array (the Outcome contract)
             done = terminated | truncated
         self.features = features
         if not np.count_nonzero(done):

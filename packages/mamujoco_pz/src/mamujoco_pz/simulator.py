@@ -222,6 +222,7 @@ class ThreadedSimulator(Simulator):
             model, nsim=num_envs, nthread=num_threads, persistent=rne_post_constraint
         )
         self._batch.reset()
+        self._simulation_error = mj_batch.SimulationError
         # Bind every field the task reads now: a field bound between calls reads zero until the
         # batch's next call. Each bound derived field is copied out after every call, so the
         # per-body fields only observations read are bound only when observed.
@@ -265,14 +266,13 @@ class ThreadedSimulator(Simulator):
         return self._bind(name)
 
     def step(self, ctrl: np.ndarray) -> np.ndarray:
-        from mujoco.batch import SimulationError
-
         before = np.add.reduce(self._unstable_warnings, axis=1)
         self._ctrl[:] = ctrl
-        failed = np.zeros(self.num_envs, dtype=bool)
+        failed = None
         try:
             self._batch.step(nstep=self.frame_skip)
-        except SimulationError as err:  # those copies kept their state: treat as unstable
+        except self._simulation_error as err:  # those copies kept their state: unstable
+            failed = np.zeros(self.num_envs, dtype=bool)
             failed[err.ids] = True
         if self.rne_post_constraint:
             m, scratch = self.model, self._scratch
@@ -280,8 +280,8 @@ class ThreadedSimulator(Simulator):
                 self._batch.get_data(i, scratch)
                 mujoco.mj_rnePostConstraint(m, scratch)
                 self._cfrc_ext[i] = scratch.cfrc_ext
-        after = np.add.reduce(self._unstable_warnings, axis=1)
-        return failed | (after != before)
+        unstable = np.add.reduce(self._unstable_warnings, axis=1) != before
+        return unstable if failed is None else unstable | failed
 
     def save(self) -> dict[str, np.ndarray]:
         """A copy of every copy's state: its integration state row (``mjSTATE_INTEGRATION``,

@@ -7,6 +7,7 @@ reward and termination rules, with the physics stepped by :class:`mujoco.batch.B
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -233,9 +234,11 @@ class MaMuJoCoVectorEnv(AgentSpaces):
         ):
             # The trainers' form: one gather, no per-agent arrays. Invalid input takes the
             # general path below for its error message.
-            flat = actions.reshape(self.num_envs, -1)[:, self._ctrl_index]
-            if np.isfinite(flat).all():
-                # C order (the gather may return F order): see the comment at the end.
+            flat = actions.reshape(self.num_envs, -1).take(self._ctrl_index, axis=1)
+            # NaN or inf anywhere makes the sum non-finite (so may huge values: the general
+            # path then decides).
+            if math.isfinite(np.add.reduce(flat, axis=None)):
+                # C order, float64: see the comment at the end.
                 return np.ascontiguousarray(flat, dtype=np.float64)
         per_agent = split_actions(actions, self.possible_agents, self.act_dims, self.num_envs)
         flat = np.concatenate([per_agent[a] for a in self.possible_agents], axis=1)
