@@ -15,6 +15,10 @@ import numpy as np
 from mamujoco_pz.simulator import Simulator
 from mamujoco_pz.task import CompiledTask
 
+_BOUND = 1e300
+_SMALL = 64
+"""Feature vectors up to this size are checked on Python floats (:meth:`StepCore._bounded`)."""
+
 
 class Step(NamedTuple):
     """What one step of the batch produced (arrays ``[num_envs]`` unless stated)."""
@@ -27,10 +31,23 @@ class Step(NamedTuple):
     truncated: np.ndarray
     """``max_cycles`` reached, or the copy went unstable."""
     unstable: np.ndarray
-    """MuJoCo reset the copy, or its features are not finite."""
+    """MuJoCo reset the copy, or its features are not finite (may be read-only)."""
     infos: dict[str, np.ndarray]
     """Reward parts, then the robot's other infos (may be views: copy what must outlive the
     next step)."""
+
+
+class OneStep(NamedTuple):
+    """What one step of a one-copy batch produced (:meth:`StepCore.step_one`), as scalars."""
+
+    features: np.ndarray
+    """``[1, F]``, as :attr:`Step.features`."""
+    reward: float
+    terminated: bool
+    truncated: bool
+    unstable: bool
+    infos: dict[str, Any]
+    """A new dict: reward parts, then the robot's other infos."""
 
 
 class StepCore:
@@ -60,6 +77,16 @@ class StepCore:
         self._calls = 0
         self._start = np.zeros(sim.num_envs, dtype=np.int64)
         self._first_deadline = task.max_cycles  # the first call at which a copy truncates
+        self._small = sim.num_envs == 1 and task.layout.size <= _SMALL
+
+    def _bounded(self, features: np.ndarray) -> bool:
+        """Whether a small one-copy feature vector is finite with every entry within 1e300: then
+        no order of summing it overflows, so the reduction that decides "unstable" is finite
+        (checked on Python floats, cheaper than the reduction at this size)."""
+        if self._small:
+            row = features.tolist()[0]
+            return math.isfinite(sum(row)) and min(row) >= -_BOUND and max(row) <= _BOUND
+        return False
 
     @property
     def steps(self) -> np.ndarray:
@@ -89,6 +116,27 @@ class StepCore:
         """The infos of a reset: reward parts zero, the other infos of the current state."""
         return self._dynamics.reset_infos(self.sim, self._params)
 
+    def step_one(self, ctrl: np.ndarray) -> OneStep:
+        """:meth:`step` of a one-copy batch, with the same rules on Python scalars (numpy's
+        per-call overhead dominates at ``num_envs == 1``); the results are those of
+        :meth:`step` to the last bit."""
+        sim, dyn, p = self.sim, self._dynamics, self._params
+        unstable = sim.step(ctrl).item()
+        features = self.build_features()
+        reward, infos, terminated, after = dyn.outcome_one(sim, self.before, ctrl, p)
+        if not self._bounded(features) and not math.isfinite(np.add.reduce(features, axis=None)):
+            unstable = unstable or not math.isfinite(np.add.reduce(features, axis=1).item())
+            features = np.nan_to_num(features, nan=0.0, posinf=0.0, neginf=0.0)
+        if not math.isfinite(reward):
+            reward = 0.0
+        self._calls += 1
+        truncated = unstable or self._calls >= self._first_deadline
+        terminated = bool(terminated)
+        self.features = features
+        if not (terminated or truncated):
+            self.before = dyn.pre_step(sim, p) if after is None else after
+        return OneStep(features, reward, terminated, truncated, unstable, infos)
+
     def step(self, ctrl: np.ndarray) -> Step:
         """Apply ``ctrl[num_envs, nu]``, advance every copy and apply the task's rules.
 
@@ -115,7 +163,7 @@ class StepCore:
             terminated = np.zeros(sim.num_envs, dtype=bool)
             done = truncated
         else:
-            terminated = term.copy()
+            terminated = term  # a new array (the Outcome contract)
             done = terminated | truncated
         self.features = features
         if not np.count_nonzero(done):

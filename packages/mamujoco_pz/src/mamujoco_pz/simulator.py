@@ -6,6 +6,8 @@ physics (observations, rewards, terminations) is computed for the whole batch wi
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 import mujoco
 import numpy as np
 
@@ -16,6 +18,30 @@ _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 # The three counters are adjacent, so one slice of MjData.warning is a live view of them.
 assert (_BADQVEL, _BADQACC) == (_BADQPOS + 1, _BADQPOS + 2), "mjtWarning order changed"
 _BAD = slice(_BADQPOS, _BADQACC + 1)
+
+
+def _frozen(flags: list[bool]) -> np.ndarray:
+    out = np.array(flags)
+    out.flags.writeable = False
+    return out
+
+
+_STABLE, _UNSTABLE = _frozen([False]), _frozen([True])
+"""What a one-copy :meth:`BatchSimulator.step` returns (shared, read-only)."""
+
+_DERIVED_READ = (
+    "qfrc_actuator",
+    "cinert",
+    "cvel",
+    "xpos",
+    "xipos",
+    "ten_length",
+    "ten_velocity",
+    "ten_J",
+)
+"""The derived MjData fields the tasks read (the rewards read ``xpos`` and ``xipos``)."""
+_OBSERVED_ONLY = frozenset({"qfrc_actuator", "cinert", "cvel"})
+"""Of those, the fields only observations read."""
 
 
 class Simulator:
@@ -119,7 +145,16 @@ class BatchSimulator(Simulator):
         return np.stack([getattr(d, name) for d in self.datas])
 
     def step(self, ctrl: np.ndarray) -> np.ndarray:
+        """See :meth:`Simulator.step`; with one copy the result is a shared read-only array."""
         m, fs, rne = self.model, self.frame_skip, self.rne_post_constraint
+        if self.num_envs == 1:
+            d, ctrl_view, bad = self._copies[0]
+            before = sum(bad.tolist())
+            ctrl_view[:] = ctrl[0]
+            mujoco.mj_step(m, d, nstep=fs)
+            if rne:
+                mujoco.mj_rnePostConstraint(m, d)
+            return _STABLE if sum(bad.tolist()) == before else _UNSTABLE
         unstable = np.zeros(self.num_envs, dtype=bool)
         for i, (d, ctrl_view, bad) in enumerate(self._copies):
             before = sum(bad.tolist())
@@ -158,6 +193,9 @@ class ThreadedSimulator(Simulator):
         frame_skip: MuJoCo steps per env step.
         rne_post_constraint: Compute ``cfrc_ext`` after each step (see above).
         num_threads: Threads stepping the batch (the calling thread included).
+        observed: The raw fields the task's features read (``FeatureLayout.raw_fields``);
+            ``qfrc_actuator``, ``cinert`` and ``cvel``, which only observations read, are bound
+            only if listed (None: always).
     """
 
     def __init__(
@@ -167,6 +205,7 @@ class ThreadedSimulator(Simulator):
         frame_skip: int,
         rne_post_constraint: bool,
         num_threads: int = 1,
+        observed: Collection[str] | None = None,
     ) -> None:
         try:
             from mujoco import batch as mj_batch
@@ -183,19 +222,14 @@ class ThreadedSimulator(Simulator):
             model, nsim=num_envs, nthread=num_threads, persistent=rne_post_constraint
         )
         self._batch.reset()
-        # Bind every field the tasks read now: a field bound between calls reads zero until the
-        # batch's next call.
+        self._simulation_error = mj_batch.SimulationError
+        # Bind every field the task reads now: a field bound between calls reads zero until the
+        # batch's next call. Each bound derived field is copied out after every call, so the
+        # per-body fields only observations read are bound only when observed.
         self._bound: dict[str, np.ndarray] = {}
-        for name in (
-            "qfrc_actuator",
-            "cinert",
-            "cvel",
-            "xpos",
-            "xipos",
-            "ten_length",
-            "ten_velocity",
-            "ten_J",
-        ):
+        for name in _DERIVED_READ:
+            if name in _OBSERVED_ONLY and observed is not None and name not in observed:
+                continue
             if name.startswith("ten_") and model.ntendon == 0:
                 continue
             self._bound[name] = self._batch.bind(name)
@@ -208,8 +242,8 @@ class ThreadedSimulator(Simulator):
         self.init_qvel = self._qvel[0].copy()
         self._cfrc_ext = np.zeros((num_envs, model.nbody, 6))
         self._scratch = mujoco.MjData(model) if rne_post_constraint else None
-        # Instability counters: the batch's per-copy warning numbers.
-        self._unstable_warnings = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1]
+        # Instability counters: a live view of the batch's per-copy warning numbers.
+        self._unstable_warnings = self._batch.warning[:, _BAD, 1]
 
     def get_data(self, i: int) -> mujoco.MjData:
         """A fresh MjData holding copy ``i`` (a copy: writing to it does not change the batch)."""
@@ -232,14 +266,13 @@ class ThreadedSimulator(Simulator):
         return self._bind(name)
 
     def step(self, ctrl: np.ndarray) -> np.ndarray:
-        from mujoco.batch import SimulationError
-
-        before = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
+        before = np.add.reduce(self._unstable_warnings, axis=1)
         self._ctrl[:] = ctrl
-        failed = np.zeros(self.num_envs, dtype=bool)
+        failed = None
         try:
             self._batch.step(nstep=self.frame_skip)
-        except SimulationError as err:  # those copies kept their state: treat as unstable
+        except self._simulation_error as err:  # those copies kept their state: unstable
+            failed = np.zeros(self.num_envs, dtype=bool)
             failed[err.ids] = True
         if self.rne_post_constraint:
             m, scratch = self.model, self._scratch
@@ -247,8 +280,8 @@ class ThreadedSimulator(Simulator):
                 self._batch.get_data(i, scratch)
                 mujoco.mj_rnePostConstraint(m, scratch)
                 self._cfrc_ext[i] = scratch.cfrc_ext
-        after = self._batch.warning[:, [_BADQPOS, _BADQVEL, _BADQACC], 1].sum(axis=1)
-        return failed | (after != before)
+        unstable = np.add.reduce(self._unstable_warnings, axis=1) != before
+        return unstable if failed is None else unstable | failed
 
     def save(self) -> dict[str, np.ndarray]:
         """A copy of every copy's state: its integration state row (``mjSTATE_INTEGRATION``,
