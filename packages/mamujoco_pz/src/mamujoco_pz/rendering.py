@@ -114,6 +114,10 @@ def make_renderer(
     camera_options = ("camera_id", "camera_name", "default_camera_config")
     if any(render_kwargs.get(k) is not None for k in camera_options):
         camera = {k: render_kwargs.get(k) for k in camera_options}
+        if camera["camera_id"] is None and camera["camera_name"] is None:
+            # The free camera that default_camera_config sets up (Gymnasium before 1.2 would
+            # pick the XML's track camera instead).
+            camera["camera_id"] = -1
     else:
         camera = default_camera(model, data)
     renderer = MujocoRenderer(
