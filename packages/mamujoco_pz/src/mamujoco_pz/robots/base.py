@@ -173,6 +173,17 @@ row_norm2 = getattr(np, "vecdot", _rowwise_dot)
 """``row_norm2(x, x)``: the squared norm of each row (``np.vecdot`` on numpy >= 2, the fastest)."""
 
 
+def row_norm2_one(row: np.ndarray) -> float:
+    """:data:`row_norm2` of one row, rounded alike: numpy >= 2's ``vecdot`` runs the BLAS dot
+    that ``ndarray.dot`` calls (cheaper on one row); older numpy takes the batch's einsum."""
+    if _HAS_VECDOT:
+        return float(row.dot(row))
+    return float(_rowwise_dot(row[None], row[None])[0])
+
+
+_HAS_VECDOT = hasattr(np, "vecdot")
+
+
 def ctrl_cost(action: np.ndarray, weight: float) -> np.ndarray:
     """``weight * sum(action**2)`` per copy (on the action as given, before ctrlrange clamping)."""
     return weight * row_norm2(action, action)

@@ -34,6 +34,7 @@ from mamujoco_pz.robots.base import (
     in_range,
     qpos_qvel_state,
     row_norm2,
+    row_norm2_one,
     uniform_reset,
 )
 
@@ -238,8 +239,7 @@ class Locomotion(Dynamics):
         x_velocity = velocity[0]
         forward = x_velocity * p["forward_reward_weight"]
         row = (sim.field("ctrl") if self.ctrl_on_data else action)[0]
-        # ndarray.dot of two float64 rows is the BLAS dot np.vecdot's loop calls, at less cost.
-        neg_ctrl = -float(p["ctrl_cost_weight"]) * float(row.dot(row))
+        neg_ctrl = -float(p["ctrl_cost_weight"]) * row_norm2_one(row)
         infos = {"reward_forward": forward, "reward_ctrl": neg_ctrl}
         gains, neg_costs = forward, neg_ctrl
         terminated = None
