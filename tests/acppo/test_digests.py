@@ -108,8 +108,10 @@ PINNED: dict[str, tuple[str, float]] = {
 }
 
 
-def run(name: str, tmp_path) -> tuple[str, float]:
-    """The final model's digest and deterministic evaluation of the pinned run ``name``."""
+def run(name: str, tmp_path, num_threads: int = 1) -> tuple[str, float]:
+    """The final model's digest and deterministic evaluation of the pinned run ``name``
+    (``num_threads`` physics threads; with 2, the update runs its critic and policy side by
+    side, :mod:`acppo.overlap`)."""
     algo, overrides = RUNS[name]
     fields = dict(
         algo=algo,
@@ -117,7 +119,7 @@ def run(name: str, tmp_path) -> tuple[str, float]:
         agent_conf="2x3",
         max_cycles=100,
         num_envs=2,
-        num_threads=1,
+        num_threads=num_threads,
         rollout_length=100,
         total_steps=4 * 2 * 100,
         seed=3,
@@ -138,9 +140,10 @@ def run(name: str, tmp_path) -> tuple[str, float]:
     return digest.hexdigest(), result["mean_return"]
 
 
+@pytest.mark.parametrize("num_threads", [1, 2], ids=["one-thread", "side-by-side"])
 @pytest.mark.parametrize("name", RUNS)
-def test_pinned_run_is_bit_identical(name, tmp_path):
-    digest, mean_return = run(name, tmp_path)
+def test_pinned_run_is_bit_identical(name, num_threads, tmp_path):
+    digest, mean_return = run(name, tmp_path, num_threads)
     want_digest, want_return = PINNED[name]
     assert mean_return == want_return, f"{name}: evaluation {mean_return!r} != {want_return!r}"
     assert digest == want_digest, f"{name}: parameters changed"

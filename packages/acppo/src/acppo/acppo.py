@@ -36,6 +36,7 @@ from acppo.networks import (
     without_grad,
 )
 from acppo.normalization import ValueNorm
+from acppo.overlap import side_by_side, use_side_by_side
 from acppo.policy import (
     critic_loss,
     masked_log_prob_entropy,
@@ -241,8 +242,37 @@ class ACPPO(Algorithm):
 
     def update(self, batch: Batch, order: torch.Tensor, generator: torch.Generator) -> dict:
         """One iteration's update; returns scalar metrics for logging."""
-        cfg = self.cfg
         x = self.critic_in(batch.obs, batch.states)
+        if use_side_by_side(self.cfg):
+            # The critic (line 11) depends on nothing lines 4-10 change: it runs on a second
+            # thread meanwhile, with the shuffles it would draw after theirs.
+            metrics, value_loss = side_by_side(
+                generator,
+                len(batch),
+                self.policy_draws(),
+                lambda g: self.policy_side(x, batch, order, g),
+                lambda g: self.critic_update(x, batch, g),
+            )
+        else:
+            metrics = self.policy_side(x, batch, order, generator)
+            value_loss = self.critic_update(x, batch, generator)
+        metrics["losses/value_loss"] = value_loss
+        metrics["charts/action_std"] = self.actor.std().mean().item()
+        return metrics
+
+    def policy_draws(self) -> int:
+        """The mini-batch shuffles :meth:`policy_side` draws."""
+        cfg = self.cfg
+        policy = cfg.ppo_epochs * (self.n_agents if self.sequential else 1)
+        if cfg.coefficient_every == "iteration":
+            return cfg.critic_epochs + policy
+        return cfg.ppo_epochs + policy  # one advantage epoch before each policy epoch
+
+    def policy_side(
+        self, x: torch.Tensor, batch: Batch, order: torch.Tensor, generator: torch.Generator
+    ) -> dict[str, float]:
+        """Algorithm 1, lines 4-10: the advantage network, the coefficient and the policy."""
+        cfg = self.cfg
         metrics: dict[str, float] = {}
         if cfg.coefficient_every == "iteration":
             # Lines 4-5: target <- current, then the regression onto the estimate (eq. 18).
@@ -259,8 +289,11 @@ class ACPPO(Algorithm):
 
         # Line 10: the PPO clip loss on the constrained advantage (eq. 21).
         metrics.update(self.policy_update(batch, constrained, order, generator))
+        return metrics
 
-        # Line 11: the critic regresses onto the team return (eq. 22).
+    def critic_update(self, x: torch.Tensor, batch: Batch, generator: torch.Generator) -> float:
+        """Line 11: the critic regresses onto the team return (eq. 22); the last loss."""
+        cfg = self.cfg
         targets, old = batch.returns, batch.values
         if self.value_norm is not None:
             self.value_norm.update(targets.reshape(-1, self.n_agents))
@@ -269,9 +302,7 @@ class ACPPO(Algorithm):
             for idx in minibatches(len(batch), cfg.num_minibatches, generator):
                 loss = critic_loss(cfg, self.critic(x[idx]), old[idx], targets[idx])
                 gradient_step(self.critic_opt, self.critic, loss, cfg.max_grad_norm)
-        metrics["losses/value_loss"] = loss.item()
-        metrics["charts/action_std"] = self.actor.std().mean().item()
-        return metrics
+        return loss.item()
 
     def advantage_epochs(
         self,

@@ -30,6 +30,7 @@ from acppo.algorithm import Algorithm, EnvSpec, gradient_step, make_optimizer, m
 from acppo.config import TASK_DEFAULTS, TUNED_FIELDS, OnPolicyConfig, PPOConfig
 from acppo.networks import GaussianActor, PerAgentActors, ValueNet
 from acppo.normalization import ValueNorm
+from acppo.overlap import side_by_side, use_side_by_side
 from acppo.policy import (
     critic_loss,
     masked_log_prob_entropy,
@@ -164,8 +165,21 @@ class PPOAlgorithm(Algorithm):
         return adv
 
     def update(self, batch: Batch, order: torch.Tensor, generator: torch.Generator) -> dict:
-        metrics = self.critic_update(batch, generator)
-        metrics.update(self.policy_update(batch, self.advantages(batch), order, generator))
+        advantages = self.advantages(batch)
+        if use_side_by_side(self.cfg):
+            # The policy does not read the critic: it runs on a second thread meanwhile, with
+            # the shuffles it would draw after the critic's.
+            metrics, policy = side_by_side(
+                generator,
+                len(batch),
+                self.cfg.critic_epochs,
+                lambda g: self.critic_update(batch, g),
+                lambda g: self.policy_update(batch, advantages, order, g),
+            )
+            metrics.update(policy)
+        else:
+            metrics = self.critic_update(batch, generator)
+            metrics.update(self.policy_update(batch, advantages, order, generator))
         metrics["charts/action_std"] = self.actor.std().mean().item()
         return metrics
 
