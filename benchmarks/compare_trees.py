@@ -38,7 +38,6 @@ def _worker(algo: str, overrides: list[str]) -> None:
     """Worker mode: read ``collect N`` / ``iterate N`` lines, answer with the seconds taken."""
     sys.path.insert(0, str(HERE))
     import update_scaling  # this tree's benchmarks dir; the acppo it imports is PYTHONPATH's
-
     from acppo.registry import preset
 
     cfg = preset("tuned", env="HalfCheetah", agent_conf="6x1", algo=algo, progress=False)
