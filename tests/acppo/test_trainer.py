@@ -814,6 +814,35 @@ def test_resume_refuses_other_flags_in_one_line(finished, args, message):
     assert snapshot(finished) == before
 
 
+def test_a_new_run_refuses_a_directory_holding_a_run(finished):
+    """A new run in an earlier run's directory would append to its metrics.csv and replace its
+    checkpoint: refused in one line that names the directory and the way to resume it, in
+    training and from the script, and the run's files are left untouched (``.lock`` names the
+    last process that took the lock)."""
+
+    def files(run_dir):
+        return {k: v for k, v in snapshot(run_dir).items() if k != ".lock"}
+
+    before = files(finished)
+    with pytest.raises(RunError, match="already holds a run .*--resume"):
+        Trainer(tiny(2), finished).train()
+    out = run_script(
+        "--env", "matrix_game", "--total-steps", "80", "--num-envs", "2", "--rollout-length",
+        "20", "--no-progress", "--run-dir", str(finished),
+    )  # fmt: skip
+    assert out.returncode != 0
+    err = out.stderr.strip()
+    assert err.startswith(f"error: {finished} already holds a run") and len(err.splitlines()) == 1
+    assert files(finished) == before
+
+
+def test_a_trainer_continues_its_own_run_in_process(tmp_path):
+    trainer = Trainer(tiny(3), tmp_path)
+    trainer.train(max_iterations=1)
+    trainer.train()  # the same run, not a new one in its directory
+    assert len(read_metrics(tmp_path)) == 3
+
+
 def _damage(run_dir: Path, case: str) -> Path:
     """A copy of a run with one file damaged as ``case`` says; returns the file named."""
     ckpt = run_dir / "checkpoint.pt"

@@ -39,6 +39,7 @@ __all__ = [
     "plot_learning_curve",
     "read_checkpoint",
     "read_run",
+    "refuse_earlier_run",
     "truncate_metrics",
     "write_checkpoint",
 ]
@@ -115,6 +116,17 @@ def read_run(run_dir: str | os.PathLike) -> tuple[TrainConfig, dict[str, Any], t
     cfg = load_config(config_path)
     stamp = _stamp(ckpt_path)
     return cfg, read_checkpoint(ckpt_path), stamp
+
+
+def refuse_earlier_run(run_dir: Path) -> None:
+    """Raise RunError if ``run_dir`` holds another run's results (``metrics.csv`` or
+    ``checkpoint.pt``): a new run there would append to its metrics and replace its checkpoint."""
+    found = [name for name in ("checkpoint.pt", "metrics.csv") if (run_dir / name).exists()]
+    if found:
+        raise RunError(
+            f"{run_dir} already holds a run ({', '.join(found)}): resume it with --resume "
+            f"{run_dir}, or give a new --run-dir"
+        )
 
 
 def check_unchanged(path: Path, stamp: tuple) -> None:

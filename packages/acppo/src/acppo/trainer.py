@@ -44,6 +44,7 @@ from acppo.runs import (
     error_summary,
     plot_learning_curve,
     read_run,
+    refuse_earlier_run,
     truncate_metrics,
     write_checkpoint,
 )
@@ -87,6 +88,7 @@ class Trainer:
         self.last_checkpoint: int | None = None
         """The iteration of the last checkpoint written or resumed from (None: none yet)."""
         self._resumed_from: tuple | None = None  # the checkpoint file read by resume()
+        self._fresh = True  # a new run that has not written its directory yet
 
     # -- checkpoints ----------------------------------------------------------------------------
 
@@ -189,8 +191,11 @@ class Trainer:
             stop = min(stop, max_iterations)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         lock = RunLock(self.run_dir)
-        lock.acquire()
+        lock.acquire()  # first: a directory another process trains in is refused as in use
         try:
+            if self._fresh and self._resumed_from is None:
+                refuse_earlier_run(self.run_dir)
+            self._fresh = False
             if self._resumed_from is not None:
                 check_unchanged(self.run_dir / "checkpoint.pt", self._resumed_from)
                 truncate_metrics(self.run_dir, self.iteration)
