@@ -70,7 +70,9 @@ class TrainConfig:
     num_envs: int = 4
     """Rollout envs (paper: 4 rollout threads)."""
     num_threads: int = 2
-    """Threads stepping the physics (mamujoco_pz tasks)."""
+    """Threads stepping the physics (mamujoco_pz tasks): the cores the run owns. With 2 or more
+    and one torch thread, PPO-family updates run the critic beside the policy on a second thread
+    (``acppo.overlap``; the same results to the bit)."""
     torch_threads: int = 1
     """PyTorch intra-op threads. The networks are tiny: one thread is an order of magnitude
     faster than two on a 2-core machine that also steps the physics."""
