@@ -901,6 +901,17 @@ def _style(algo: str, preset: str) -> dict[str, Any]:
     return {"color": colour, "linestyle": "-" if preset == "tuned" else "--"}
 
 
+def _variant_style(k: int, row: Mapping[str, str]) -> dict[str, Any]:
+    """The ``k``-th variant's colour on a plot of one algorithm's variants."""
+    import matplotlib
+
+    colours = matplotlib.colormaps["tab10"].colors
+    return {
+        "color": colours[k % len(colours)],
+        "linestyle": "-" if row["preset"] == "tuned" else "--",
+    }
+
+
 def _draw_task(
     ax, task: str, summary: Sequence[Mapping[str, str]], curves: Sequence[Mapping[str, str]]
 ) -> str:
@@ -913,7 +924,7 @@ def _draw_task(
     # Variants of one algorithm that differ in overrides (ppo_epochs=5, 10, ...) need their
     # own colours; otherwise an algorithm keeps its colour across plots.
     by_algo = len({r["algo"] for r in summary}) == len(summary)
-    for row in summary:
+    for k, row in enumerate(summary):
         variant = _variant(row)
         points = [c for c in curves if c["task"] == task and _variant(c) == variant]
         if not points:
@@ -928,7 +939,9 @@ def _draw_task(
             label += " " + " ".join(own)
         if len(budgets) > 1:
             label += f" {budget_label(int(row['total_steps']))}"
-        style = _style(row["algo"], row["preset"]) if by_algo or not own else {}
+        # (one colour cycle for all the variants then, the unchanged one included: the
+        # algorithm's own colour would repeat the cycle's first)
+        style = _style(row["algo"], row["preset"]) if by_algo else _variant_style(k, row)
         (line,) = ax.plot(x, mean, label=label, marker="o" if len(x) < 2 else None, **style)
         ax.fill_between(
             x,
