@@ -137,6 +137,11 @@ READINGS: dict[str, dict[str, Any]] = {
 }
 """ACPPO's readings of eq. 14-21 in the ablation (docs/algorithms/acppo.md), as overrides."""
 ABLATION_TASKS = ("HalfCheetah-6x1", "Ant-4x2")
+ENTROPY_MATCHED = {"coefficient": "one", "entropy_coef": 0.01 / 1.2}
+"""The second control of experiment A: alpha = 1 with the entropy bonus the default reading
+effectively has. Under RMSprop a coefficient of 1 + eps = 1.2 on every sample scales only the
+surrogate, which is the same as alpha = 1 with the tuned preset's ``entropy_coef`` 0.01 / 1.2;
+this control separates that reweighting from what the coefficient tells apart."""
 
 EXPERIMENTS: dict[str, Experiment] = {
     "matrix": Experiment(
@@ -175,6 +180,13 @@ EXPERIMENTS: dict[str, Experiment] = {
             *(
                 Grid(ABLATION_TASKS, ("acppo-ps",), (1, 2, 3), 1_000_000, overrides=FULL_STATE | r)
                 for r in READINGS.values()
+            ),
+            Grid(
+                ABLATION_TASKS,
+                ("acppo-ps",),
+                (1, 2, 3),
+                1_000_000,
+                overrides=FULL_STATE | ENTROPY_MATCHED,
             ),
             Grid(
                 ABLATION_TASKS,

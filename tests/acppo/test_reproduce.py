@@ -81,14 +81,15 @@ def test_grids_are_the_issues(reproduce):
     count = {name: len(reproduce.expand(name)) for name in reproduce.EXPERIMENTS}
     # matrix: 4 algos x 5 seeds; mujoco: 4 tasks x 5 algos x 3 seeds, HATRPO on 4 tasks and
     # MADDPG on 2 (3 seeds each) and 4 paper runs; epochs: 5 values x 3 seeds; tiny: 2 x 2;
-    # ablation: 2 tasks x (5 readings + IPPO-RMSprop) + 2 ACPPO-HA schemes, 3 seeds; mujoco_state:
+    # ablation: 2 tasks x (5 readings + the entropy-matched control + IPPO-RMSprop) + 2 ACPPO-HA
+    # schemes, 3 seeds; mujoco_state:
     # 4 tasks x 6 algos x 3 seeds; mujoco_acppo: 4 tasks x 2 algos x 3 seeds.
     assert count == {
         "matrix": 20,
         "mujoco": 82,
         "epochs": 15,
         "tiny": 4,
-        "ablation": 42,
+        "ablation": 48,
         "mujoco_state": 72,
         "mujoco_acppo": 24,
     }
@@ -97,6 +98,8 @@ def test_grids_are_the_issues(reproduce):
     ablation = {r.name for r in reproduce.expand("ablation", seeds=[1])}
     assert "Ant-4x2__acppo-ps__tuned__agent_obsk=None__coefficient=one__1M__s1" in ablation
     assert "HalfCheetah-6x1__ippo__tuned__agent_obsk=None__optimizer=rmsprop__1M__s1" in ablation
+    matched = "Ant-4x2__acppo-ps__tuned__agent_obsk=None__coefficient=one__entropy_coef="
+    assert any(name.startswith(matched) for name in ablation)
     runs = reproduce.expand("epochs", total_steps=20_000, seeds=[7])
     assert [r.name for r in runs][:2] == [
         "HalfCheetah-6x1__acppo-ps__tuned__ppo_epochs=5__20k__s7",
