@@ -132,6 +132,7 @@ READINGS: dict[str, dict[str, Any]] = {
     "default": {},
     "network": {"advantage_source": "network"},
     "centred": {"delta_centering": True},
+    "centred-agents": {"delta_centering": "agents"},
     "epoch": {"coefficient_every": "epoch"},
     "alpha-one": {"coefficient": "one"},
 }

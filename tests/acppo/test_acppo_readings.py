@@ -109,6 +109,41 @@ def test_centred_delta_removes_a_common_shift():
     assert metrics_c["charts/delta_same_sign_fraction"] == 0.0  # all-zero deltas
 
 
+class Shifted(torch.nn.Module):
+    """A network's output plus a fixed change per sample and agent."""
+
+    def __init__(self, base: torch.nn.Module, change: torch.Tensor):
+        super().__init__()
+        self.base, self.change = base, change
+
+    def forward(self, x, actions):
+        return self.base(x, actions) + self.change
+
+
+def test_centring_over_the_agents_removes_a_per_sample_shift():
+    # The shared network moved every agent's output of one state alike, by an amount that varies
+    # from state to state, plus a small change of each agent's own: centring over the batch
+    # keeps the common part, centring over the agents removes it.
+    order = torch.tensor([2, 0, 1])
+    shift = 10.0 * torch.randn((B, 1), generator=torch.Generator().manual_seed(3))
+    own = 0.1 * torch.randn((B, N_AGENTS), generator=torch.Generator().manual_seed(4))
+    same_sign, alpha = {}, {}
+    for centring in (False, True, "agents"):
+        net = model(delta_centering=centring, normalize_advantages=False)
+        batch = random_batch(net)
+        net.advantage = Shifted(net.advantage_target, shift + own)
+        metrics = {}
+        x = net.critic_in(batch.obs, batch.states)
+        alpha[centring] = net.constrained_advantage(x, batch, order, metrics) / batch.advantages
+        same_sign[centring] = metrics["charts/delta_same_sign_fraction"]
+    assert same_sign[False] == 1.0 and same_sign[True] > 0.5
+    assert same_sign["agents"] == 0.0  # centred over the agents, no sample is all one sign
+    # The last agent of the order: its subset change is zero (up to float32 rounding of the
+    # shift), so its soft coefficient is exp(0).
+    torch.testing.assert_close(alpha["agents"][:, 1], torch.ones(B), atol=1e-3, rtol=0)
+    assert (alpha["agents"][:, [2, 0]] < 1.0).any()  # and the others are told apart
+
+
 def test_epoch_mode_recomputes_alpha_with_a_moving_advantage_network():
     m = model(coefficient_every="epoch")
     calls = []
@@ -151,6 +186,7 @@ def test_sequential_scheme_updates_agents_one_after_another():
     ("overrides", "message"),
     [
         ({"update_scheme": "sequential"}, "needs one network per agent"),
+        ({"algo": "acppo-d", "delta_centering": "agents"}, "hard threshold"),
         (
             {"algo": "acppo-ha", "update_scheme": "sequential", "coefficient_every": "epoch"},
             "once per iteration",

@@ -81,7 +81,7 @@ def test_grids_are_the_issues(reproduce):
     count = {name: len(reproduce.expand(name)) for name in reproduce.EXPERIMENTS}
     # matrix: 4 algos x 5 seeds; mujoco: 4 tasks x 5 algos x 3 seeds, HATRPO on 4 tasks and
     # MADDPG on 2 (3 seeds each) and 4 paper runs; epochs: 5 values x 3 seeds; tiny: 2 x 2;
-    # ablation: 2 tasks x (5 readings + the entropy-matched control + IPPO-RMSprop) + 2 ACPPO-HA
+    # ablation: 2 tasks x (6 readings + the entropy-matched control + IPPO-RMSprop) + 2 ACPPO-HA
     # schemes, 3 seeds; mujoco_state:
     # 4 tasks x 6 algos x 3 seeds; mujoco_acppo: 4 tasks x 2 algos x 3 seeds.
     assert count == {
@@ -89,7 +89,7 @@ def test_grids_are_the_issues(reproduce):
         "mujoco": 82,
         "epochs": 15,
         "tiny": 4,
-        "ablation": 48,
+        "ablation": 54,
         "mujoco_state": 72,
         "mujoco_acppo": 24,
     }

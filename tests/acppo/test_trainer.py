@@ -525,6 +525,13 @@ def test_script_rejects_bad_values(tmp_path, args, field):
         ({"update_threads": 0}, "update_threads"),
         ({"worker_timeout_s": 0.0}, "worker_timeout_s"),
         ({"worker_timeout_s": math.inf}, "worker_timeout_s"),
+        # A value outside a Literal's (or a bool's) choices, set through the Python API or a
+        # config.json: the CLI's choices do not guard these.
+        ({"coefficient_every": "batch"}, "coefficient_every must be one of 'iteration', 'epoch'"),
+        ({"optimizer": "sgd"}, "optimizer"),
+        ({"delta_centering": "sample"}, "delta_centering must be one of False, True, 'agents'"),
+        ({"value_clip": 1}, "value_clip must be one of False, True; got 1"),
+        ({"agent_order": None}, "agent_order"),
     ],
 )
 def test_invalid_config_raises_naming_the_field(overrides, field):

@@ -76,9 +76,12 @@ class ACPPOConfig(PPOConfig):
     """Clip range of the soft coefficient, ``clip(exp(.), 1 - eps, 1 + eps)`` (eq. 20)."""
     advantage_source: Literal["gae", "network"] = "gae"
     """Which advantage enters eq. 21: the GAE estimate (default) or the advantage network."""
-    delta_centering: bool = False
-    """Centre each agent's ``delta`` over the batch before the ratio of eq. 14 (removes the
-    common shift of a shared advantage network's output)."""
+    delta_centering: bool | Literal["agents"] = False
+    """Centre ``delta`` before the ratio of eq. 14. ``True``: each agent's over the batch (removes
+    a shift of the shared network's output common to all samples); ``"agents"``: each sample's
+    over its agents (removes the shift common to the agents of one state, which makes the
+    deltas share a sign almost everywhere; soft threshold only, as the last agent's subset
+    change is then zero by construction)."""
     coefficient_every: Literal["iteration", "epoch"] = "iteration"
     """Compute alpha once per iteration (after the advantage network's ``critic_epochs``), or
     before every policy epoch: the target is refreshed and the advantage network takes one
@@ -100,6 +103,12 @@ class ACPPOConfig(PPOConfig):
             raise ValueError(
                 f"update_scheme='sequential' needs one network per agent (acppo-ha), not "
                 f"{self.algo!r}"
+            )
+        if self.delta_centering == "agents" and self.threshold == "hard":
+            raise ValueError(
+                "delta_centering='agents' zeroes the last agent's subset change by construction, "
+                "so the hard threshold (acppo-d) would read the sign of rounding noise there: use "
+                "it with acppo-ps or acppo-ha, or delta_centering=True"
             )
         if self.update_scheme == "sequential" and self.coefficient_every == "epoch":
             raise ValueError(
@@ -330,7 +339,9 @@ class ACPPO(Algorithm):
         cfg = self.cfg
         current = self.advantage(x, batch.actions)
         delta = current - self.advantage_target(x, batch.actions)
-        if cfg.delta_centering:
+        if cfg.delta_centering == "agents":
+            delta = delta - delta.mean(1, keepdim=True)
+        elif cfg.delta_centering:
             delta = delta - delta.mean(0)
         if cfg.coefficient == "one":
             alpha = torch.ones_like(delta)

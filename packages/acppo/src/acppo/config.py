@@ -9,8 +9,10 @@ names the algorithm once, as the ``Literal`` of its ``algo`` field.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+import types
 import typing
 from dataclasses import dataclass
 from typing import Literal
@@ -38,6 +40,40 @@ def check_unit_interval(cfg: object, names: tuple[str, ...]) -> None:
         value = getattr(cfg, name)
         if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
             raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+
+
+def _choices(hint: object) -> tuple[object, ...] | None:
+    """The values a ``bool`` or ``Literal`` hint allows, unions of those and ``None``
+    included, or None where the hint admits values beyond a fixed set (``str``, ``int``, ...)."""
+    if hint is bool:
+        return (False, True)
+    if typing.get_origin(hint) is Literal:
+        return typing.get_args(hint)
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        allowed: list[object] = []
+        for member in typing.get_args(hint):
+            if member is type(None):
+                allowed.append(None)
+            elif (choices := _choices(member)) is not None:
+                allowed += choices
+            else:
+                return None
+        return tuple(allowed)
+    return None
+
+
+def check_choices(cfg: object) -> None:
+    """Raise ValueError naming the first field whose value is not one of its ``Literal``'s
+    choices (``algo`` excepted: its own check names the config class to use)."""
+    hints = typing.get_type_hints(type(cfg))
+    for field in dataclasses.fields(cfg):  # type: ignore[arg-type]
+        allowed = None if field.name == "algo" else _choices(hints[field.name])
+        value = getattr(cfg, field.name)
+        # type() as well as ==: 1 == True and 0 == False must not pass for a bool choice.
+        if allowed is not None and not any(type(value) is type(a) and value == a for a in allowed):
+            raise ValueError(
+                f"{field.name} must be one of {', '.join(map(repr, allowed))}; got {value!r}"
+            )
 
 
 @dataclass
@@ -134,6 +170,7 @@ class TrainConfig:
                 f"algo {self.algo!r} is not configured by {type(self).__name__} "
                 f"(it serves {list(served)}); use acppo.registry.preset(..., algo={self.algo!r})"
             )
+        check_choices(self)
         check_positive_ints(
             self,
             (
