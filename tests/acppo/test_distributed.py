@@ -313,8 +313,10 @@ def test_sigkill_of_the_job_then_resume_equals_uninterrupted_run(reference_run, 
     for field in dataclasses.fields(cfg):
         value = getattr(cfg, field.name)
         flag = "--" + field.name.replace("_", "-")
-        if isinstance(value, bool):
+        if isinstance(value, bool) and field.type in (bool, "bool"):  # tyro's flag pair
             args += [flag if value else "--no-" + flag[2:]]
+        elif isinstance(value, bool):  # a bool among other choices takes a value
+            args += [flag, str(value)]
         elif isinstance(value, tuple):
             args += [flag, *map(str, value)]
         elif value is not None:
