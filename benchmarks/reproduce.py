@@ -74,6 +74,7 @@ SUMMARY_COLUMNS = (
     "seed_list",
     "eval_mean_return",
     "eval_std_return",
+    "eval_seed_returns",
     "env_steps",
     "wall_clock_s",
     "wall_clock_std_s",
@@ -731,6 +732,7 @@ def aggregate(root: Path, log=print) -> tuple[list[dict], list[dict]]:
                 "seed_list": " ".join(str(s["seed"]) for s in seeds),
                 "eval_mean_return": eval_mean,
                 "eval_std_return": eval_std,
+                "eval_seed_returns": " ".join(f"{m:.2f}" for m in means),
                 "env_steps": max(steps),
                 "wall_clock_s": round(clock_mean, 2),
                 "wall_clock_std_s": round(clock_std, 2),
@@ -823,15 +825,17 @@ def from_csv(root: str | os.PathLike, log=print) -> list[Path]:
 
 def markdown_table(summary: Sequence[Mapping[str, str]]) -> str:
     lines = [
-        "| task | algorithm | preset | overrides | env steps | seeds | eval return (mean ± std) | wall-clock (min) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| task | algorithm | preset | overrides | env steps | seeds | eval return (mean ± std) | per seed | wall-clock (min) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary:
+        # Summaries written before the per-seed column have none: "-".
+        per_seed = " / ".join(f"{float(v):.0f}" for v in r.get("eval_seed_returns", "").split())
         lines.append(
             f"| {r['task']} | {r['algo']} | {r['preset']} | {r['overrides'] or '-'} "
             f"| {budget_label(int(r['env_steps']))} | {r['seeds']} "
             f"| {_mean_pm_std(r['eval_mean_return'], r['eval_std_return'], int(r['seeds']))} "
-            f"| {float(r['wall_clock_s']) / 60:.1f} |"
+            f"| {per_seed or '-'} | {float(r['wall_clock_s']) / 60:.1f} |"
         )
     return "\n".join(lines)
 

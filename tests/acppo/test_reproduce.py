@@ -205,6 +205,7 @@ def test_sweep_resume_skip_and_summary(reproduce, tmp_path, capsys, monkeypatch)
         means = [json.loads((d / "eval.json").read_text())["mean_return"] for d in pair]
         assert float(row["eval_mean_return"]) == pytest.approx(sum(means) / 2)
         assert float(row["eval_std_return"]) == pytest.approx(abs(means[0] - means[1]) / 2)
+        assert row["eval_seed_returns"] == " ".join(f"{m:.2f}" for m in means)  # seeds 1, 2
         assert row["env_steps"] == row["total_steps"] == "2000"
         assert float(row["wall_clock_s"]) > 0
     curves = read_csv(root / "curves.csv")
@@ -238,9 +239,10 @@ def test_wall_clock_sums_the_sittings(reproduce):
 def test_table_gives_one_seed_no_spread(reproduce):
     row = {"task": "t", "algo": "mappo", "preset": "tuned", "overrides": "", "env_steps": "1000"}
     row |= {"eval_mean_return": "12.5", "eval_std_return": "0.0", "wall_clock_s": "60"}
-    assert "| 12.50 | 1.0 |" in reproduce.markdown_table([{**row, "seeds": "1"}])
+    assert "| 12.50 | - | 1.0 |" in reproduce.markdown_table([{**row, "seeds": "1"}])
+    row["eval_seed_returns"] = "9.25 15.75"
     two = reproduce.markdown_table([{**row, "seeds": "2", "eval_std_return": "3.25"}])
-    assert "| 12.50 ± 3.25 | 1.0 |" in two
+    assert "| 12.50 ± 3.25 | 9 / 16 | 1.0 |" in two
 
 
 def test_several_tasks_get_an_overview_with_one_colour_per_algorithm(reproduce, tmp_path):
