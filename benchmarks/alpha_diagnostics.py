@@ -22,6 +22,7 @@ import argparse
 import csv
 import json
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -104,6 +105,7 @@ def plot(groups, out: Path) -> list[Path]:
             if t != task:
                 continue
             label = f"{algo} {overrides}".replace("agent_obsk=None", "").strip()
+            label = re.sub(r"\d+\.\d{6,}", lambda m: f"{float(m.group()):.4g}", label)
             steps = [int(r["global_step"]) for r in seeds[0]]
             for ax, key in zip(axes, DIAGNOSTICS):
                 curve = [

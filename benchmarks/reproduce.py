@@ -50,6 +50,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import shutil
 import sys
 import time
@@ -840,6 +841,11 @@ def markdown_table(summary: Sequence[Mapping[str, str]]) -> str:
     return "\n".join(lines)
 
 
+def short_numbers(text: str) -> str:
+    """Long decimals cut to 4 significant digits for a legend (``entropy_coef=0.008333``)."""
+    return re.sub(r"\d+\.\d{6,}", lambda m: f"{float(m.group()):.4g}", text)
+
+
 def _mean_pm_std(mean: str | float, std: str | float, seeds: int) -> str:
     """``"2513.40 ± 484.93"``; one seed has no spread, so just its value."""
     if seeds < 2:
@@ -953,7 +959,7 @@ def _draw_task(
         label = row["algo"] if row["preset"] == "tuned" else f"{row['algo']} ({row['preset']})"
         own = [o for o in row["overrides"].split() if o not in shared]
         if own:
-            label += " " + " ".join(own)
+            label += " " + short_numbers(" ".join(own))
         if len(budgets) > 1:
             label += f" {budget_label(int(row['total_steps']))}"
         # (one colour cycle for all the variants then, the unchanged one included: the

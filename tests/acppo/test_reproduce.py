@@ -339,3 +339,10 @@ def test_archive_keeps_finished_runs_and_a_new_machine_continues_from_it(reprodu
     (fresh / runs[0].name / "eval.json").write_text("{}")
     assert reproduce.restore_runs(archive, fresh) == 0
     assert (fresh / runs[0].name / "eval.json").read_text() == "{}"
+
+
+def test_legends_cut_long_decimals(reproduce):
+    text = "coefficient=one entropy_coef=0.008333333333333333 actor_lr=0.0005 ppo_epochs=5"
+    assert reproduce.short_numbers(text) == (
+        "coefficient=one entropy_coef=0.008333 actor_lr=0.0005 ppo_epochs=5"
+    )
