@@ -100,6 +100,11 @@ def test_grids_are_the_issues(reproduce):
     assert "HalfCheetah-6x1__ippo__tuned__agent_obsk=None__optimizer=rmsprop__1M__s1" in ablation
     matched = "Ant-4x2__acppo-ps__tuned__agent_obsk=None__coefficient=one__entropy_coef="
     assert any(name.startswith(matched) for name in ablation)
+    # The entropy-matched control follows the tuned preset: its bonus over the upper clip.
+    tuned = reproduce.build_config(
+        next(r for r in reproduce.expand("ablation") if r.algo == "acppo-ps")
+    )
+    assert reproduce.ENTROPY_MATCHED["entropy_coef"] == tuned.entropy_coef / (1 + tuned.alpha_eps)
     runs = reproduce.expand("epochs", total_steps=20_000, seeds=[7])
     assert [r.name for r in runs][:2] == [
         "HalfCheetah-6x1__acppo-ps__tuned__ppo_epochs=5__20k__s7",

@@ -63,8 +63,9 @@ def _choices(hint: object) -> tuple[object, ...] | None:
 
 
 def check_choices(cfg: object) -> None:
-    """Raise ValueError naming the first field whose value is not one of its ``Literal``'s
-    choices (``algo`` excepted: its own check names the config class to use)."""
+    """Raise ValueError naming the first field whose value is not one of the choices its
+    ``bool`` or ``Literal`` hint allows (``algo`` excepted: its own check names the config class
+    to use)."""
     hints = typing.get_type_hints(type(cfg))
     for field in dataclasses.fields(cfg):  # type: ignore[arg-type]
         allowed = None if field.name == "algo" else _choices(hints[field.name])
