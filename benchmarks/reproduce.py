@@ -8,6 +8,8 @@ tasks, then CSV tables and plots of the finished runs.
     python benchmarks/reproduce.py --experiment mujoco --ray-address auto   # on a Ray cluster
     python benchmarks/reproduce.py --experiment matrix --summarize      # tables and plots only
     python benchmarks/reproduce.py --root docs/results/matrix --from-csv    # plots from the CSVs
+    python benchmarks/reproduce.py --experiment mujoco_acppo --summarize \
+        --replace-in docs/results/mujoco --earlier-overrides critic_input=obs  # rows replaced
 
 Experiments (:data:`EXPERIMENTS`, data, not code): ``matrix`` (the continuous matrix game,
 ACPPO-PS/-D, MAPPO, HAPPO, 5 seeds, 200k steps), ``mujoco`` (ACPPO-PS/-D, MAPPO, HAPPO, IPPO on
@@ -39,7 +41,10 @@ resumed run), ``curves.csv`` (mean and std over seeds of ``charts/recent_return`
 ``global_step`` that all seeds logged with a finite value), one ``<task>.png`` per task and,
 with several tasks, ``overview.png`` (one panel per task, one colour per algorithm). The plots and the printed Markdown table are made from the two CSVs only, so ``--from-csv``
 redraws them from committed CSVs without the run directories. Stds are population stds
-(``ddof=0``, as the trainer's ``eval.json``).
+(``ddof=0``, as the trainer's ``eval.json``). A grid that reruns some algorithms of another
+(``mujoco_acppo`` of ``mujoco``) puts its rows into the other's committed CSVs with
+``--summarize --replace-in docs/results/mujoco --earlier-overrides "critic_input=obs ..."``: the
+earlier rows stay beside the new ones, labelled with the overrides that give them back.
 """
 
 from __future__ import annotations
@@ -824,6 +829,64 @@ def from_csv(root: str | os.PathLike, log=print) -> list[Path]:
     return written
 
 
+def _with_overrides(row: Mapping[str, str], extra: str) -> dict[str, str]:
+    tokens = sorted(set(row["overrides"].split()) | set(extra.split()))
+    return {**row, "overrides": " ".join(tokens)}
+
+
+def replace_rows(
+    source: str | os.PathLike, into: str | os.PathLike, earlier: str = "", log=print
+) -> list[Path]:
+    """Put the summary and curve rows of ``source`` (a newer run of some algorithms) into the
+    committed CSVs of ``into``, then redraw ``into``'s plots and table.
+
+    ``into``'s rows of the algorithms that ``source`` has are earlier runs of them: with
+    ``earlier`` (overrides that give those runs back, e.g. ``critic_input=obs``) they stay,
+    relabelled with it, and each new row is placed before the first earlier row of its task and
+    algorithm; without it they are dropped. Rows of the other algorithms are kept as they are."""
+    source, into = Path(source), Path(into)
+    for path in (
+        source / SUMMARY_FILE,
+        source / CURVES_FILE,
+        into / SUMMARY_FILE,
+        into / CURVES_FILE,
+    ):
+        if not path.exists():
+            raise FileNotFoundError(f"{path} not found (run --summarize first)")
+    new_summary, new_curves = _read_rows(source / SUMMARY_FILE), _read_rows(source / CURVES_FILE)
+    old_summary, old_curves = _read_rows(into / SUMMARY_FILE), _read_rows(into / CURVES_FILE)
+    algos = {r["algo"] for r in new_summary}
+    clash = earlier and {_variant(r) for r in new_summary} & {
+        _variant(_with_overrides(r, earlier)) for r in old_summary if r["algo"] in algos
+    }
+    if clash:
+        raise ValueError(
+            f"the earlier rows would keep the names of new ones {sorted(clash)}: "
+            "pass earlier overrides that tell them apart"
+        )
+    pending = {(r["task"], r["algo"]): [] for r in new_summary}
+    for r in new_summary:
+        pending[(r["task"], r["algo"])].append(r)
+    summary: list[Mapping[str, str]] = []
+    for r in old_summary:
+        if r["algo"] not in algos:
+            summary.append(r)
+            continue
+        summary.extend(pending.pop((r["task"], r["algo"]), []))
+        if earlier:
+            summary.append(_with_overrides(r, earlier))
+    summary.extend(r for rows in pending.values() for r in rows)
+    curves = [
+        r if r["algo"] not in algos else _with_overrides(r, earlier)
+        for r in old_curves
+        if r["algo"] not in algos or earlier
+    ] + new_curves
+    write_csv(into / SUMMARY_FILE, SUMMARY_COLUMNS, summary)
+    write_csv(into / CURVES_FILE, CURVE_COLUMNS, curves)
+    log(f"{into}: {len(new_summary)} rows from {source} ({', '.join(sorted(algos))})")
+    return [into / SUMMARY_FILE, into / CURVES_FILE, *from_csv(into, log=log)]
+
+
 def markdown_table(summary: Sequence[Mapping[str, str]]) -> str:
     lines = [
         "| task | algorithm | preset | overrides | env steps | seeds | eval return (mean ± std) | per seed | wall-clock (min) |",
@@ -1058,6 +1121,23 @@ def parser() -> argparse.ArgumentParser:
         "grid continues across machines without its run directories",
     )
     p.add_argument(
+        "--replace-in",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="with --summarize: put this root's rows into DIR's summary.csv and curves.csv "
+        "(e.g. docs/results/mujoco) in place of DIR's rows of the same algorithms, then redraw "
+        "DIR's plots",
+    )
+    p.add_argument(
+        "--earlier-overrides",
+        default="",
+        metavar="OVERRIDES",
+        help="with --replace-in: keep DIR's earlier rows of those algorithms, labelled with these "
+        "overrides (the ones that give those runs back, e.g. 'critic_input=obs'); without it "
+        "they are dropped",
+    )
+    p.add_argument(
         "--from-csv",
         action="store_true",
         help="only redraw the plots and table from <root>/summary.csv and curves.csv",
@@ -1078,10 +1158,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.archive is not None:
         root.mkdir(parents=True, exist_ok=True)
         restore_runs(args.archive, root)
+    if args.replace_in is not None and not args.summarize:
+        print("error: --replace-in works with --summarize", file=sys.stderr)
+        return 2
     if args.summarize:
         written = summarize(root)
         if args.archive is not None:
             archive_runs(root, args.archive)
+        if written and args.replace_in is not None:
+            try:
+                replace_rows(root, args.replace_in, args.earlier_overrides)
+            except (FileNotFoundError, ValueError) as err:
+                print(f"error: {err}", file=sys.stderr)
+                return 2
         return 0 if written else 1
     from acppo.registry import ALGORITHMS
 

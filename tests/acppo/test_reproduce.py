@@ -273,6 +273,81 @@ def test_several_tasks_get_an_overview_with_one_colour_per_algorithm(reproduce, 
     assert reproduce._style("mappo", "paper")["linestyle"] == "--"
 
 
+def _write_grid(reproduce, directory, rows):
+    """summary.csv and curves.csv of ``rows`` = (task, algo, preset, overrides, mean return)."""
+    directory.mkdir()
+    summary, curves = [], []
+    for task, algo, preset, overrides, mean in rows:
+        key = {"task": task, "algo": algo, "preset": preset, "overrides": overrides}
+        key |= {"total_steps": "1000"}
+        summary.append(
+            key
+            | {"env_steps": "1000", "seeds": "1", "seed_list": "1", "eval_mean_return": mean}
+            | {"eval_std_return": "0", "wall_clock_s": "1", "wall_clock_std_s": "0"}
+        )
+        for step in (500, 1000):
+            curves.append(
+                key
+                | {"global_step": str(step), "mean_return": mean, "std_return": "0"}
+                | {"seeds": "1"}
+            )
+    reproduce.write_csv(directory / "summary.csv", reproduce.SUMMARY_COLUMNS, summary)
+    reproduce.write_csv(directory / "curves.csv", reproduce.CURVE_COLUMNS, curves)
+
+
+def test_replace_rows_keeps_the_earlier_ones_labelled_beside_the_new(reproduce, tmp_path):
+    """Experiment C's ACPPO rows go into experiment 2's CSVs: each new row before the earlier
+    rows of its task and algorithm, which keep their values under the overrides that give
+    them back; other algorithms' rows are untouched; without a label the earlier rows go."""
+    _write_grid(
+        reproduce,
+        tmp_path / "old",
+        [
+            ("A-1x1", "acppo-ps", "tuned", "", "1"),
+            ("A-1x1", "acppo-ps", "paper", "", "2"),
+            ("A-1x1", "mappo", "tuned", "", "3"),
+            ("B-1x1", "acppo-ps", "tuned", "", "4"),
+        ],
+    )
+    _write_grid(
+        reproduce,
+        tmp_path / "new",
+        [("A-1x1", "acppo-ps", "tuned", "", "10"), ("C-1x1", "acppo-ps", "tuned", "", "30")],
+    )
+    into = tmp_path / "into"
+    shutil.copytree(tmp_path / "old", into)
+    written = reproduce.replace_rows(tmp_path / "new", into, "value_clip=False critic_input=obs")
+    rows = reproduce._read_rows(into / "summary.csv")
+    got = [(r["task"], r["algo"], r["preset"], r["overrides"], r["eval_mean_return"]) for r in rows]
+    earlier = "critic_input=obs value_clip=False"
+    assert got == [
+        ("A-1x1", "acppo-ps", "tuned", "", "10"),
+        ("A-1x1", "acppo-ps", "tuned", earlier, "1"),
+        ("A-1x1", "acppo-ps", "paper", earlier, "2"),
+        ("A-1x1", "mappo", "tuned", "", "3"),
+        ("B-1x1", "acppo-ps", "tuned", earlier, "4"),
+        ("C-1x1", "acppo-ps", "tuned", "", "30"),
+    ]
+    curves = reproduce._read_rows(into / "curves.csv")
+    labelled = {(c["task"], c["preset"], c["overrides"], c["mean_return"]) for c in curves}
+    assert ("A-1x1", "tuned", earlier, "1") in labelled
+    assert ("A-1x1", "tuned", "", "10") in labelled and len(curves) == 2 * len(rows)
+    assert [p.name for p in written][-1] == "overview.png"
+
+    shutil.rmtree(into)
+    shutil.copytree(tmp_path / "old", into)
+    reproduce.replace_rows(tmp_path / "new", into, log=lambda _: None)
+    got = [(r["task"], r["algo"]) for r in reproduce._read_rows(into / "summary.csv")]
+    assert got == [("A-1x1", "acppo-ps"), ("A-1x1", "mappo"), ("C-1x1", "acppo-ps")]
+    # Earlier rows that already carry the label would take the new rows' names: refused, and
+    # nothing is written.
+    _write_grid(reproduce, tmp_path / "same", [("A-1x1", "acppo-ps", "tuned", earlier, "5")])
+    before = (tmp_path / "same" / "summary.csv").read_bytes()
+    with pytest.raises(ValueError, match="tell them apart"):
+        reproduce.replace_rows(tmp_path / "same", tmp_path / "same", earlier, log=lambda _: None)
+    assert (tmp_path / "same" / "summary.csv").read_bytes() == before
+
+
 def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
     """A run directory made with another config is a failure to report, not a run to resume;
     no Ray is needed to find that out."""
