@@ -44,7 +44,8 @@ redraws them from committed CSVs without the run directories. Stds are populatio
 (``ddof=0``, as the trainer's ``eval.json``). A grid that reruns some algorithms of another
 (``mujoco_acppo`` of ``mujoco``) puts its rows into the other's committed CSVs with
 ``--summarize --replace-in docs/results/mujoco --earlier-overrides "critic_input=obs ..."``: the
-earlier rows stay beside the new ones, labelled with the overrides that give them back.
+earlier rows stay beside the new ones, labelled with the overrides that give them back, and
+``merged.json`` there lists the rows put in, so merging again (more seeds) replaces them.
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ CHECKPOINT_STEPS = 50_000
 from it and the run's batch; it changes no result, so it is not compared on resume)."""
 
 SUMMARY_FILE, CURVES_FILE, RUN_FILE = "summary.csv", "curves.csv", "run.json"
+MERGED_FILE = "merged.json"  # the rows that --replace-in put into a results directory
 SUMMARY_COLUMNS = (
     "task",
     "algo",
@@ -843,7 +845,9 @@ def replace_rows(
     ``into``'s rows of the algorithms that ``source`` has are earlier runs of them: with
     ``earlier`` (overrides that give those runs back, e.g. ``critic_input=obs``) they stay,
     relabelled with it, and each new row is placed before the first earlier row of its task and
-    algorithm; without it they are dropped. Rows of the other algorithms are kept as they are."""
+    algorithm; without it they are dropped. Rows of the other algorithms are kept as they are.
+    Merging again (more seeds) replaces the rows the last merge put in, which ``into``'s
+    ``merged.json`` lists."""
     source, into = Path(source), Path(into)
     for path in (
         source / SUMMARY_FILE,
@@ -855,34 +859,48 @@ def replace_rows(
             raise FileNotFoundError(f"{path} not found (run --summarize first)")
     new_summary, new_curves = _read_rows(source / SUMMARY_FILE), _read_rows(source / CURVES_FILE)
     old_summary, old_curves = _read_rows(into / SUMMARY_FILE), _read_rows(into / CURVES_FILE)
-    algos = {r["algo"] for r in new_summary}
-    clash = earlier and {_variant(r) for r in new_summary} & {
-        _variant(_with_overrides(r, earlier)) for r in old_summary if r["algo"] in algos
-    }
-    if clash:
+    label = set(earlier.split())
+    if label and any(label <= set(r["overrides"].split()) for r in new_summary):
         raise ValueError(
-            f"the earlier rows would keep the names of new ones {sorted(clash)}: "
+            f"the new rows of {source} already have the earlier overrides {earlier!r}: "
             "pass earlier overrides that tell them apart"
         )
-    pending = {(r["task"], r["algo"]): [] for r in new_summary}
+    algos = {r["algo"] for r in new_summary}
+
+    def key(row: Mapping[str, str]) -> list[str]:
+        return [row["task"], *_variant(row)]
+
+    # The rows an earlier merge put in are not earlier runs: the new source replaces them.
+    merged_file = into / MERGED_FILE
+    merged = json.loads(merged_file.read_text()) if merged_file.exists() else []
+    replaced = [k for k in merged if k[1] in algos]
+
+    def kept(row: Mapping[str, str]) -> dict[str, str] | None:
+        """``row`` of ``into`` as it is to be kept, or None to drop it."""
+        if row["algo"] not in algos:
+            return dict(row)
+        if not label or key(row) in replaced:
+            return None
+        return _with_overrides(row, earlier)  # (a no-op on a row an earlier merge labelled)
+
+    pending: dict[tuple[str, str], list[Mapping[str, str]]] = {}
     for r in new_summary:
-        pending[(r["task"], r["algo"])].append(r)
+        pending.setdefault((r["task"], r["algo"]), []).append(r)
     summary: list[Mapping[str, str]] = []
     for r in old_summary:
-        if r["algo"] not in algos:
-            summary.append(r)
-            continue
-        summary.extend(pending.pop((r["task"], r["algo"]), []))
-        if earlier:
-            summary.append(_with_overrides(r, earlier))
+        if r["algo"] in algos:
+            summary.extend(pending.pop((r["task"], r["algo"]), []))
+        row = kept(r)
+        if row is not None:
+            summary.append(row)
     summary.extend(r for rows in pending.values() for r in rows)
-    curves = [
-        r if r["algo"] not in algos else _with_overrides(r, earlier)
-        for r in old_curves
-        if r["algo"] not in algos or earlier
-    ] + new_curves
+    curves = [row for row in map(kept, old_curves) if row is not None] + new_curves
     write_csv(into / SUMMARY_FILE, SUMMARY_COLUMNS, summary)
     write_csv(into / CURVES_FILE, CURVE_COLUMNS, curves)
+    ours = [k for k in merged if k not in replaced] + [key(r) for r in new_summary]
+    tmp = merged_file.with_name(merged_file.name + ".tmp")
+    tmp.write_text(json.dumps(ours, indent=1) + "\n")
+    os.replace(tmp, merged_file)
     log(f"{into}: {len(new_summary)} rows from {source} ({', '.join(sorted(algos))})")
     return [into / SUMMARY_FILE, into / CURVES_FILE, *from_csv(into, log=log)]
 

@@ -298,7 +298,8 @@ def _write_grid(reproduce, directory, rows):
 def test_replace_rows_keeps_the_earlier_ones_labelled_beside_the_new(reproduce, tmp_path):
     """Experiment C's ACPPO rows go into experiment 2's CSVs: each new row before the earlier
     rows of its task and algorithm, which keep their values under the overrides that give
-    them back; other algorithms' rows are untouched; without a label the earlier rows go."""
+    them back; other algorithms' rows are untouched; a second merge replaces the first's rows;
+    without a label the earlier rows go."""
     _write_grid(
         reproduce,
         tmp_path / "old",
@@ -333,6 +334,20 @@ def test_replace_rows_keeps_the_earlier_ones_labelled_beside_the_new(reproduce, 
     assert ("A-1x1", "tuned", earlier, "1") in labelled
     assert ("A-1x1", "tuned", "", "10") in labelled and len(curves) == 2 * len(rows)
     assert [p.name for p in written][-1] == "overview.png"
+
+    # Merging again (the new grid has more seeds now) replaces the last merge's rows.
+    _write_grid(reproduce, tmp_path / "newer", [("A-1x1", "acppo-ps", "tuned", "", "11")])
+    reproduce.replace_rows(tmp_path / "newer", into, earlier, log=lambda _: None)
+    again = reproduce._read_rows(into / "summary.csv")
+    got = [(r["task"], r["preset"], r["overrides"], r["eval_mean_return"]) for r in again]
+    assert got == [
+        ("A-1x1", "tuned", "", "11"),
+        ("A-1x1", "tuned", earlier, "1"),
+        ("A-1x1", "paper", earlier, "2"),
+        ("A-1x1", "tuned", "", "3"),
+        ("B-1x1", "tuned", earlier, "4"),
+    ]
+    assert len(reproduce._read_rows(into / "curves.csv")) == 2 * len(again)
 
     shutil.rmtree(into)
     shutil.copytree(tmp_path / "old", into)
