@@ -985,8 +985,15 @@ def plot_overview(
     budgets = ", ".join(budget_label(b) for b in sorted({int(r["total_steps"]) for r in summary}))
     presets = " / ".join(dict.fromkeys(r["preset"] for r in summary))
     fig.suptitle(f"{budgets} env steps, {presets} presets; mean ± std over seeds", fontsize=11)
-    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=min(len(handles), 7))
-    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    # As many legend columns as the longest label leaves room for (about 14 characters an inch
+    # at this size), and the figure taller by the legend's rows (about 0.25 inch each).
+    width = max(len(label) for label in handles) + 6
+    ncol = max(1, min(len(handles), 7, int(6.5 * cols * 14) // width))
+    legend = 0.25 * math.ceil(len(handles) / ncol) + 0.2
+    height = 4.2 * rows + legend
+    fig.set_size_inches(6.5 * cols, height)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=ncol)
+    fig.tight_layout(rect=(0, legend / height, 1, 0.97))
     out = root / "overview.png"
     fig.savefig(out, dpi=90)
     plt.close(fig)
@@ -1005,6 +1012,9 @@ def _style(algo: str, preset: str) -> dict[str, Any]:
     return {"color": colour, "linestyle": "-" if preset == "tuned" else "--"}
 
 
+VARIANT_LINES = ("-", ":", "-.")  # the variants of one algorithm and preset, in row order
+
+
 def _variant_style(k: int, row: Mapping[str, str]) -> dict[str, Any]:
     """The ``k``-th variant's colour on a plot of one algorithm's variants."""
     import matplotlib
@@ -1016,6 +1026,29 @@ def _variant_style(k: int, row: Mapping[str, str]) -> dict[str, Any]:
     }
 
 
+def _line_styles(summary: Sequence[Mapping[str, str]]) -> list[dict[str, Any]]:
+    """One style per row. An algorithm keeps its colour across plots (another preset dashed)
+    while it has at most ``len(VARIANT_LINES)`` variants per preset: the first of them solid,
+    the next (rows with other overrides, e.g. an earlier reading) dotted and dash-dotted. A
+    plot with more variants of one algorithm (an ablation: ppo_epochs=5, 10, ...) gives every
+    row its own colour instead."""
+    index: dict[tuple[str, str], int] = {}
+    nth = []
+    for row in summary:
+        key = (row["algo"], row["preset"])
+        nth.append(index.get(key, 0))
+        index[key] = nth[-1] + 1
+    if max(index.values(), default=0) > len(VARIANT_LINES):
+        return [_variant_style(k, row) for k, row in enumerate(summary)]
+    styles = []
+    for k, row in zip(nth, summary):
+        style = _style(row["algo"], row["preset"])
+        if k:
+            style["linestyle"] = VARIANT_LINES[k]
+        styles.append(style)
+    return styles
+
+
 def _draw_task(
     ax, task: str, summary: Sequence[Mapping[str, str]], curves: Sequence[Mapping[str, str]]
 ) -> str:
@@ -1025,9 +1058,7 @@ def _draw_task(
     seeds = sorted({int(r["seeds"]) for r in summary})
     # Overrides that every line has go into the title, the others into the labels.
     shared = set.intersection(*(set(r["overrides"].split()) for r in summary))
-    # Variants of one algorithm that differ in overrides (ppo_epochs=5, 10, ...) need their
-    # own colours; otherwise an algorithm keeps its colour across plots.
-    by_algo = len({r["algo"] for r in summary}) == len(summary)
+    styles = _line_styles(summary)
     for k, row in enumerate(summary):
         variant = _variant(row)
         points = [c for c in curves if c["task"] == task and _variant(c) == variant]
@@ -1045,7 +1076,7 @@ def _draw_task(
             label += f" {budget_label(int(row['total_steps']))}"
         # (one colour cycle for all the variants then, the unchanged one included: the
         # algorithm's own colour would repeat the cycle's first)
-        style = _style(row["algo"], row["preset"]) if by_algo else _variant_style(k, row)
+        style = styles[k]
         (line,) = ax.plot(x, mean, label=label, marker="o" if len(x) < 2 else None, **style)
         ax.fill_between(
             x,

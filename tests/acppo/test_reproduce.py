@@ -273,6 +273,25 @@ def test_several_tasks_get_an_overview_with_one_colour_per_algorithm(reproduce, 
     assert reproduce._style("mappo", "paper")["linestyle"] == "--"
 
 
+def test_line_styles_keep_an_algorithms_colour_for_a_few_variants(reproduce):
+    """An earlier reading beside the new rows keeps its algorithm's colour, dotted; an ablation
+    (more variants of one algorithm than line styles) gets a colour per row."""
+
+    def rows(*specs):
+        return [{"algo": a, "preset": p, "overrides": o} for a, p, o in specs]
+
+    styles = reproduce._line_styles(
+        rows(("acppo-ps", "tuned", ""), ("acppo-ps", "tuned", "x=1"), ("acppo-ps", "paper", "x=1"))
+        + rows(("mappo", "tuned", ""))
+    )
+    colour = reproduce._style("acppo-ps", "tuned")["color"]
+    assert [s["color"] for s in styles[:3]] == [colour] * 3
+    assert [s["linestyle"] for s in styles] == ["-", ":", "--", "-"]
+    assert styles[3] == reproduce._style("mappo", "tuned")
+    ablation = reproduce._line_styles(rows(*(("acppo-ps", "tuned", f"e={k}") for k in range(4))))
+    assert len({s["color"] for s in ablation}) == 4
+
+
 def _write_grid(reproduce, directory, rows):
     """summary.csv and curves.csv of ``rows`` = (task, algo, preset, overrides, mean return)."""
     directory.mkdir()
