@@ -1210,6 +1210,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.replace_in is not None and not args.summarize:
         print("error: --replace-in works with --summarize", file=sys.stderr)
         return 2
+    if args.earlier_overrides and args.replace_in is None:
+        print("error: --earlier-overrides works with --replace-in DIR", file=sys.stderr)
+        return 2
     if args.summarize:
         written = summarize(root)
         if args.archive is not None:

@@ -382,6 +382,19 @@ def test_replace_rows_keeps_the_earlier_ones_labelled_beside_the_new(reproduce, 
     assert (tmp_path / "same" / "summary.csv").read_bytes() == before
 
 
+def test_replace_in_on_the_command_line(reproduce, tmp_path, capsys):
+    """The flags' misuse is refused with what to do; a missing target names the file."""
+    argv = ["--experiment", "tiny", "--root", str(tmp_path / "root")]
+    assert reproduce.main([*argv, "--replace-in", str(tmp_path)]) == 2
+    assert "--replace-in works with --summarize" in capsys.readouterr().err
+    assert reproduce.main([*argv, "--summarize", "--earlier-overrides", "x=1"]) == 2
+    assert "--earlier-overrides works with --replace-in" in capsys.readouterr().err
+    _write_grid(reproduce, tmp_path / "root", [("A-1x1", "mappo", "tuned", "", "1")])
+    missing = tmp_path / "missing"
+    with pytest.raises(FileNotFoundError, match="missing/summary.csv not found"):
+        reproduce.replace_rows(tmp_path / "root", missing, log=lambda _: None)
+
+
 def test_changed_config_is_reported_not_touched(reproduce, tmp_path, capsys):
     """A run directory made with another config is a failure to report, not a run to resume;
     no Ray is needed to find that out."""
