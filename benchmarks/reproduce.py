@@ -1074,10 +1074,7 @@ def _draw_task(
             label += " " + short_numbers(" ".join(own))
         if len(budgets) > 1:
             label += f" {budget_label(int(row['total_steps']))}"
-        # (one colour cycle for all the variants then, the unchanged one included: the
-        # algorithm's own colour would repeat the cycle's first)
-        style = styles[k]
-        (line,) = ax.plot(x, mean, label=label, marker="o" if len(x) < 2 else None, **style)
+        (line,) = ax.plot(x, mean, label=label, marker="o" if len(x) < 2 else None, **styles[k])
         ax.fill_between(
             x,
             [m - s for m, s in zip(mean, std)],
@@ -1197,6 +1194,12 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     root = args.root or Path("runs") / "reproduce" / args.experiment
+    if args.replace_in is not None and not args.summarize:
+        print("error: --replace-in works with --summarize", file=sys.stderr)
+        return 2
+    if args.earlier_overrides and args.replace_in is None:
+        print("error: --earlier-overrides works with --replace-in DIR", file=sys.stderr)
+        return 2
     if args.from_csv:
         try:
             from_csv(root)
@@ -1207,12 +1210,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.archive is not None:
         root.mkdir(parents=True, exist_ok=True)
         restore_runs(args.archive, root)
-    if args.replace_in is not None and not args.summarize:
-        print("error: --replace-in works with --summarize", file=sys.stderr)
-        return 2
-    if args.earlier_overrides and args.replace_in is None:
-        print("error: --earlier-overrides works with --replace-in DIR", file=sys.stderr)
-        return 2
     if args.summarize:
         written = summarize(root)
         if args.archive is not None:
