@@ -442,9 +442,7 @@ def execute(run: Run, directory: str) -> dict[str, Any]:
         if state == "done":
             return {**result, "outcome": "skipped", "seconds": 0.0}
         path.mkdir(parents=True, exist_ok=True)
-        tmp = path / (RUN_FILE + ".tmp")
-        tmp.write_text(json.dumps(run.as_dict(), indent=2))
-        os.replace(tmp, path / RUN_FILE)
+        write_json(path / RUN_FILE, run.as_dict(), indent=2)
         outcome = "finished"
         if state == "partial" and not checkpointable(cfg):
             # Trainer.resume refuses a checkpoint without the env's state (e.g. a generic
@@ -789,6 +787,13 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def write_json(path: Path, value: Any, indent: int) -> None:
+    """``path`` replaced at once (a reader never sees half a file)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value, indent=indent))
+    os.replace(tmp, path)
+
+
 def write_csv(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as f:
@@ -898,9 +903,7 @@ def replace_rows(
     write_csv(into / SUMMARY_FILE, SUMMARY_COLUMNS, summary)
     write_csv(into / CURVES_FILE, CURVE_COLUMNS, curves)
     ours = [k for k in merged if k not in replaced] + [key(r) for r in new_summary]
-    tmp = merged_file.with_name(merged_file.name + ".tmp")
-    tmp.write_text(json.dumps(ours, indent=1) + "\n")
-    os.replace(tmp, merged_file)
+    write_json(merged_file, ours, indent=1)
     log(f"{into}: {len(new_summary)} rows from {source} ({', '.join(sorted(algos))})")
     return [into / SUMMARY_FILE, into / CURVES_FILE, *from_csv(into, log=log)]
 
